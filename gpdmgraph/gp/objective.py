@@ -1,0 +1,105 @@
+"""The GPDM negative log posterior, term by term, with analytic gradients.
+
+Wang, Fleet and Hertzmann (PAMI 2008), Eqs. 13-16: with Y (N,D) centred poses, X (N,d) latent
+points, W = diag(w), the MAP objective is
+
+    L = L_Y + lambda * L_X + sum(log alpha) + sum(log beta) + sum(w^2) / (2 kappa^2)
+    L_Y = D/2 log|K_Y| + 1/2 tr(K_Y^-1 Y W^2 Y^T) - N sum(log w)
+    L_X = d/2 log|K_X| + 1/2 tr(K_X^-1 X_out X_out^T) + 1/2 sum |x_first|^2
+
+where K_X is the dynamics covariance of the inputs X_in (each frame but a sequence's last) and
+X_out the frames that follow them, so no pair crosses a sequence boundary; ``x_first`` are the
+first points of the sequences (their Gaussian prior); the ``log`` terms are the 1/theta priors.
+lambda is 1, or D/d for the balanced GPDM (Urtasun et al. 2006). Normalising constants (2 pi)
+are included so the value is a true negative log density up to the hyperparameter priors.
+
+Everything goes through Cholesky factors. The gradient of a log-determinant needs K^-1 itself;
+it comes from the Cholesky factor (LAPACK potri), never from a general inverse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import cho_solve, cholesky, lapack
+
+from gpdmgraph.gp import kernels
+
+LOG_2PI = float(np.log(2.0 * np.pi))
+KAPPA = 1e3
+"""Width of the Gaussian prior on each weight w_m (Wang's kappa)."""
+
+
+def _cho_inverse(L: np.ndarray) -> np.ndarray:
+    """K^-1 from K's lower Cholesky factor L (LAPACK potri), full symmetric matrix."""
+    inv, info = lapack.dpotri(L, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"potri failed (info={info})")
+    inv = np.tril(inv)
+    inv += inv.T
+    inv[np.diag_indices_from(inv)] *= 0.5
+    return inv
+
+
+def gaussian_term(K: np.ndarray, Y: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """-log N(Y | 0, K) for the D columns of Y (N,D), its gradient dL/dK (N,N), and K^-1 Y."""
+    n, dim = Y.shape
+    L = cholesky(K, lower=True, check_finite=False)
+    A = cho_solve((L, True), Y, check_finite=False)
+    logdet = 2.0 * np.sum(np.log(np.diag(L)))
+    value = 0.5 * dim * logdet + 0.5 * np.sum(A * Y) + 0.5 * n * dim * LOG_2PI
+    G = _cho_inverse(L)
+    G *= 0.5 * dim
+    G -= 0.5 * (A @ A.T)
+    return float(value), G, A
+
+
+def mapping_term(
+    X: np.ndarray, Yw: np.ndarray, log_beta: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """-log p(Y | X, beta, W) without the W terms, for W-scaled poses Yw = Y W.
+
+    Returns the value, dL/dX (N,d) and dL/dlog_beta (2,).
+    """
+    K = kernels.rbf_white(X, log_beta)
+    value, G, _ = gaussian_term(K, Yw)
+    dX, dlog = kernels.rbf_white_grad(X, log_beta, G, K)
+    return value, dX, dlog
+
+
+def weight_terms(w: np.ndarray, n: int) -> float:
+    """The W part of the objective: -N sum(log w) + sum(w^2) / (2 kappa^2)."""
+    return float(-n * np.sum(np.log(w)) + np.sum(w**2) / (2.0 * KAPPA**2))
+
+
+def dynamics_term(
+    X: np.ndarray,
+    idx_in: np.ndarray,
+    idx_out: np.ndarray,
+    first: np.ndarray,
+    log_alpha: np.ndarray,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """-log p(X | alpha): the dynamics pairs (idx_in -> idx_out) and the first-point prior.
+
+    Returns the value, dL/dX (N,d) and dL/dlog_alpha (4,).
+    """
+    dX = np.zeros_like(X)
+    Xin = X[idx_in]
+    Xout = X[idx_out]
+    K = kernels.rbf_linear_white(Xin, log_alpha)
+    value, G, A = gaussian_term(K, Xout)
+    dXin, dlog = kernels.rbf_linear_white_grad(Xin, log_alpha, G)
+    dX[idx_out] += A
+    dX[idx_in] += dXin
+    X1 = X[first]
+    value += 0.5 * np.sum(X1 * X1) + 0.5 * X1.size * LOG_2PI
+    dX[first] += X1
+    return float(value), dX, dlog
+
+
+def closed_form_weights(X: np.ndarray, Y: np.ndarray, log_beta: np.ndarray) -> np.ndarray:
+    """W minimising the objective for fixed X, beta: w_m^2 = N / (y_m' K^-1 y_m + 1/kappa^2)."""
+    K = kernels.rbf_white(X, log_beta)
+    L = cholesky(K, lower=True, check_finite=False)
+    A = cho_solve((L, True), Y, check_finite=False)
+    quad = np.sum(A * Y, axis=0)
+    return np.sqrt(X.shape[0] / (quad + 1.0 / KAPPA**2))
