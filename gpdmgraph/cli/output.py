@@ -1,0 +1,68 @@
+"""Printing command results: one JSON object, or aligned readable lines; progress on stderr."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, TypeVar
+
+import numpy as np
+
+T = TypeVar("T")
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready copy of a result (numpy scalars and arrays become Python values)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def emit(result: dict, as_json: bool) -> None:
+    """Print a command result on stdout."""
+    result = _plain(result)
+    if as_json:
+        print(json.dumps(result))
+        return
+    width = max((len(k) for k in result), default=0)
+    for key, value in result.items():
+        if isinstance(value, list) and len(value) > 12:
+            shown = ", ".join(str(v) for v in value[:12]) + f", ... ({len(value)} values)"
+        elif isinstance(value, float):
+            shown = f"{value:.4g}"
+        else:
+            shown = str(value)
+        print(f"{key:<{width}}  {shown}")
+
+
+def add_json_flag(parser: Any) -> None:
+    """The ``--json`` flag every result-printing command takes."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def progress(iterable: Iterable[T], total: int | None = None, desc: str = "") -> Iterator[T]:
+    """A progress bar on stderr (tqdm), quiet when stderr is not a terminal unless forced."""
+    from tqdm import tqdm
+
+    yield from tqdm(iterable, total=total, desc=desc, file=sys.stderr, leave=False,
+                    disable=None, dynamic_ncols=True)
+
+
+def progress_callback(total: int, desc: str) -> tuple[Callable[[int], None], Callable[[], None]]:
+    """A (update(n_done), close()) pair drawing a tqdm bar on stderr, for library callbacks."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, file=sys.stderr, leave=False, disable=None,
+               dynamic_ncols=True)
+
+    def update(done: int) -> None:
+        bar.update(max(0, min(done, total) - bar.n))
+
+    return update, bar.close

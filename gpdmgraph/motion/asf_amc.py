@@ -1,0 +1,265 @@
+"""Acclaim ASF (skeleton) and AMC (motion) parsers, as written by VICON for CMU and HDM05.
+
+ASF lengths are in units of ``length`` (0.45 for CMU/HDM05): one unit is 25.4 / length mm. AMC
+angles are degrees; a bone with channels ``rx ry rz`` rotates by ``Rz @ Ry @ Rx`` in its DOF
+frame (the ASF ``axis``), as the CMU mocap player does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gpdmgraph.errors import MocapFormatError
+from gpdmgraph.motion.motion import Motion
+from gpdmgraph.motion.rotations import continuous_quats, euler_to_matrix, matrix_to_quat
+from gpdmgraph.motion.skeleton import Skeleton
+from gpdmgraph.motion.text import parse_floats, read_lines
+
+DEFAULT_FPS = 120.0
+_ROT = {"rx": "x", "ry": "y", "rz": "z"}
+
+
+@dataclass
+class _Bone:
+    name: str
+    direction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    length: float = 0.0
+    axis: np.ndarray = field(default_factory=lambda: np.eye(3))
+    dofs: tuple[str, ...] = ()
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class AsfSkeleton:
+    """An ASF skeleton plus what an AMC needs to be read against it."""
+
+    skeleton: Skeleton
+    root_order: tuple[str, ...]
+    bone_dofs: dict[str, tuple[str, ...]]
+    mm_per_unit: float
+    path: str
+
+
+def _axis_matrix(tokens: list[str], path: Path, line: int) -> np.ndarray:
+    if len(tokens) != 4:
+        raise MocapFormatError("axis needs three angles and an order like XYZ", path, line)
+    angles = np.deg2rad(parse_floats(tokens[:3], path, line))
+    order = tokens[3].lower()
+    if sorted(order) != ["x", "y", "z"]:
+        raise MocapFormatError(f"axis order {tokens[3]!r} is not a permutation of XYZ", path, line)
+    # Order "XYZ" rotates about X first: R = Rz @ Ry @ Rx.
+    by_axis = dict(zip("xyz", angles, strict=True))
+    reversed_order = order[::-1]
+    return euler_to_matrix(np.array([by_axis[a] for a in reversed_order]), reversed_order)
+
+
+def parse_asf(path: str | Path) -> AsfSkeleton:
+    """Read an ASF file into a :class:`Skeleton` (joints at bone starts, end sites at leaf tips)."""
+    path = Path(path)
+    lines = read_lines(path)
+    length_unit = 1.0
+    root_order: tuple[str, ...] = ()
+    root_axis = np.eye(3)
+    bones: dict[str, _Bone] = {}
+    hierarchy: list[tuple[str, list[str], int]] = []
+    section = ""
+    bone: _Bone | None = None
+    for number, raw in enumerate(lines, start=1):
+        text = raw.split("#", 1)[0].strip()
+        if not text:
+            continue
+        tokens = text.split()
+        key = tokens[0].lower()
+        if key.startswith(":"):
+            section = key
+            if key == ":name" or key == ":version":
+                continue
+            continue
+        if section == ":units" and key == "length":
+            length_unit = parse_floats(tokens[1:2], path, number)[0]
+            if length_unit <= 0:
+                raise MocapFormatError("units length must be positive", path, number)
+        elif section == ":root":
+            if key == "order":
+                root_order = tuple(t.lower() for t in tokens[1:])
+            elif key == "orientation":
+                root_axis = euler_to_matrix(
+                    np.deg2rad(parse_floats(tokens[1:4], path, number))[::-1], "zyx")
+        elif section == ":bonedata":
+            if key == "begin":
+                bone = _Bone(name="", line=number)
+            elif key == "end":
+                if bone is None or not bone.name:
+                    raise MocapFormatError("bone without a name", path, number)
+                bones[bone.name] = bone
+                bone = None
+            elif bone is None:
+                continue
+            elif key == "name":
+                bone.name = tokens[1]
+            elif key == "direction":
+                bone.direction = np.array(parse_floats(tokens[1:4], path, number))
+            elif key == "length":
+                bone.length = parse_floats(tokens[1:2], path, number)[0]
+            elif key == "axis":
+                bone.axis = _axis_matrix(tokens[1:], path, number)
+            elif key == "dof":
+                bone.dofs = tuple(t.lower() for t in tokens[1:])
+                unknown = [d for d in bone.dofs if d not in _ROT]
+                if unknown:
+                    raise MocapFormatError(f"unsupported bone dof {unknown[0]!r}", path, number)
+        elif section == ":hierarchy" and key not in ("begin", "end"):
+            hierarchy.append((tokens[0], tokens[1:], number))
+    if not bones:
+        raise MocapFormatError("no :bonedata section with bones: not an ASF file", path)
+    if not root_order:
+        raise MocapFormatError(":root has no 'order' line", path)
+    mm = 25.4 / length_unit
+    parent_of: dict[str, str] = {}
+    for parent, children, number in hierarchy:
+        if parent != "root" and parent not in bones:
+            raise MocapFormatError(f"hierarchy names unknown bone {parent!r}", path, number)
+        for child in children:
+            if child not in bones:
+                raise MocapFormatError(f"hierarchy names unknown bone {child!r}", path, number)
+            parent_of[child] = parent
+    orphans = [b for b in bones if b not in parent_of]
+    if orphans:
+        raise MocapFormatError(f"bone {orphans[0]!r} is not in the :hierarchy", path,
+                               bones[orphans[0]].line)
+    # Joints: root, then bones in hierarchy (parents first), then end sites of leaves.
+    names = ["root"]
+    parents = [-1]
+    offsets = [np.zeros(3)]
+    axes = [root_axis]
+    dofs: list[tuple[str, ...]] = [tuple(d for d in root_order if d in _ROT)]
+    index = {"root": 0}
+    pending = ["root"]
+    children_of: dict[str, list[str]] = {}
+    for child, parent in parent_of.items():
+        children_of.setdefault(parent, []).append(child)
+    while pending:
+        parent = pending.pop(0)
+        for child in children_of.get(parent, []):
+            index[child] = len(names)
+            names.append(child)
+            parents.append(index[parent])
+            parent_vec = np.zeros(3) if parent == "root" else _vector(bones[parent], mm)
+            offsets.append(parent_vec)
+            axes.append(bones[child].axis)
+            dofs.append(bones[child].dofs)
+            pending.append(child)
+    for name in list(names[1:]):
+        if name not in children_of:
+            names.append(name + "_end")
+            parents.append(index[name])
+            offsets.append(_vector(bones[name], mm))
+            axes.append(np.eye(3))
+            dofs.append(())
+    skeleton = Skeleton(
+        names=tuple(names), parents=np.array(parents), offsets=np.array(offsets),
+        axes=np.array(axes), dofs=tuple(dofs))
+    return AsfSkeleton(skeleton=skeleton, root_order=root_order,
+                       bone_dofs={b.name: b.dofs for b in bones.values()}, mm_per_unit=mm,
+                       path=str(path))
+
+
+def _vector(bone: _Bone, mm: float) -> np.ndarray:
+    return bone.direction * bone.length * mm
+
+
+def _rotation_matrices(angles_deg: np.ndarray, dofs: tuple[str, ...]) -> np.ndarray:
+    """(T, 3, 3) rotations for channels in file order: the first listed axis turns first."""
+    order = "".join(_ROT[d] for d in dofs)[::-1]
+    return euler_to_matrix(np.deg2rad(angles_deg[:, ::-1]), order)
+
+
+def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> Motion:
+    """Read an AMC file against its ASF skeleton into a :class:`Motion` (mm, quaternions)."""
+    path = Path(path)
+    lines = read_lines(path)
+    skeleton = asf.skeleton
+    expected = {"root": len(asf.root_order)}
+    expected.update({b: len(d) for b, d in asf.bone_dofs.items() if d})
+    frames: list[dict[str, list[float]]] = []
+    frame_numbers: list[int] = []
+    frame_lines: list[int] = []
+    current: dict[str, list[float]] | None = None
+    for number, raw in enumerate(lines, start=1):
+        text = raw.strip()
+        if not text or text.startswith("#") or text.startswith(":"):
+            continue
+        tokens = text.split()
+        if len(tokens) == 1 and tokens[0].isdigit():
+            current = {}
+            frames.append(current)
+            frame_numbers.append(int(tokens[0]))
+            frame_lines.append(number)
+            continue
+        if current is None:
+            raise MocapFormatError(f"data before the first frame number: {text[:40]!r}",
+                                   path, number)
+        name = tokens[0]
+        if name not in expected:
+            hint = " (it is in the ASF but has no dof)" if name in asf.bone_dofs else ""
+            raise MocapFormatError(
+                f"bone {name!r} is not a bone with DOFs of skeleton {asf.path}{hint}", path, number)
+        values = parse_floats(tokens[1:], path, number)
+        if len(values) != expected[name]:
+            raise MocapFormatError(
+                f"bone {name!r} has {len(values)} values, the skeleton gives it {expected[name]}",
+                path, number)
+        current[name] = values
+    if not frames:
+        raise MocapFormatError("no frames: not an AMC file", path)
+    for frame, number, line in zip(frames, frame_numbers, frame_lines, strict=True):
+        missing = [b for b in expected if b not in frame]
+        if missing:
+            raise MocapFormatError(
+                f"frame {number} is incomplete (missing {', '.join(missing[:3])}"
+                f"{', ...' if len(missing) > 3 else ''}): truncated file?", path, line)
+    n = len(frames)
+    root = np.array([f["root"] for f in frames])
+    order = asf.root_order
+    position = np.stack([root[:, order.index(c)] if c in order else np.zeros(n)
+                         for c in ("tx", "ty", "tz")], axis=1) * asf.mm_per_unit
+    local = np.broadcast_to(np.eye(3), (n, skeleton.n_joints, 3, 3)).copy()
+    root_rot = [i for i, c in enumerate(order) if c in _ROT]
+    local[:, 0] = _rotation_matrices(root[:, root_rot], tuple(order[i] for i in root_rot))
+    for name, dofs in asf.bone_dofs.items():
+        if dofs:
+            angles = np.array([f[name] for f in frames])
+            local[:, skeleton.index(name)] = _rotation_matrices(angles, dofs)
+    return Motion(
+        skeleton=skeleton, root_positions=position,
+        rotations=continuous_quats(matrix_to_quat(local)), fps=float(fps), source=str(path),
+        frame_numbers=np.array(frame_numbers))
+
+
+def load_asf_amc(amc_path: str | Path, asf_path: str | Path | None = None,
+                 fps: float = DEFAULT_FPS) -> Motion:
+    """Load an AMC with its ASF; the ASF is found beside it by subject prefix unless given."""
+    amc_path = Path(amc_path)
+    if asf_path is None:
+        asf_path = find_skeleton(amc_path)
+    return parse_amc(amc_path, parse_asf(asf_path), fps=fps)
+
+
+def find_skeleton(amc_path: Path) -> Path:
+    """The ASF beside an AMC: ``16_24.amc`` -> ``16.asf``, ``HDM_tr_x.amc`` -> ``HDM_tr.asf``."""
+    stem = amc_path.stem
+    candidates = [stem.split("_")[0]]
+    parts = stem.split("_")
+    if len(parts) >= 2:
+        candidates.append("_".join(parts[:2]))
+    for name in candidates:
+        for suffix in (".asf", ".ASF"):
+            path = amc_path.with_name(name + suffix)
+            if path.exists():
+                return path
+    raise MocapFormatError(
+        f"no skeleton found beside it (looked for {', '.join(c + '.asf' for c in candidates)}); "
+        "pass --skeleton ASF", path=amc_path)

@@ -1,0 +1,156 @@
+"""BVH parser into a :class:`Motion`.
+
+Rotation channels apply in file order as intrinsic rotations (``Zrotation Yrotation Xrotation``
+gives ``Rz @ Ry @ Rx``). BVH has no unit field: lengths are scaled by ``mm_per_unit``, which by
+default is guessed from the rest skeleton's leg length (CMU cgspeed files use the ASF unit of
+25.4 / 0.45 mm; files in centimetres or millimetres are recognised too).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gpdmgraph.errors import MocapFormatError
+from gpdmgraph.motion.motion import Motion
+from gpdmgraph.motion.rotations import continuous_quats, euler_to_matrix, matrix_to_quat
+from gpdmgraph.motion.skeleton import Skeleton
+from gpdmgraph.motion.text import parse_floats, read_lines
+
+_ROT = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
+_POS = ("xposition", "yposition", "zposition")
+CMU_UNIT_MM = 25.4 / 0.45
+
+
+def _guess_mm_per_unit(offsets: np.ndarray, parents: list[int]) -> float:
+    """Scale that makes the skeleton's height plausible for an adult (about 1.5-2 m)."""
+    positions = np.zeros_like(offsets)
+    for j in range(1, len(parents)):
+        positions[j] = positions[parents[j]] + offsets[j]
+    height = float(np.ptp(positions[:, 1]))
+    if height <= 0:
+        raise MocapFormatError("the rest skeleton has no height; cannot guess its units")
+    for scale in (CMU_UNIT_MM, 10.0, 1.0, 25.4, 1000.0):
+        if 1200.0 <= height * scale <= 2300.0:
+            return scale
+    return 1700.0 / height
+
+
+def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
+    """Read a BVH file (HIERARCHY + MOTION) into a :class:`Motion`."""
+    path = Path(path)
+    lines = read_lines(path)
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[list[float]] = []
+    channels: list[tuple[str, ...]] = []
+    stack: list[int] = []
+    pending_name: str | None = None
+    motion_line = None
+    number = 0
+    for number, raw in enumerate(lines, start=1):
+        tokens = raw.split()
+        if not tokens:
+            continue
+        key = tokens[0].upper()
+        if key == "HIERARCHY":
+            continue
+        if key in ("ROOT", "JOINT"):
+            if len(tokens) < 2:
+                raise MocapFormatError(f"{tokens[0]} without a name", path, number)
+            if key == "ROOT" and names:
+                raise MocapFormatError("more than one ROOT", path, number)
+            pending_name = tokens[1]
+        elif key == "END":
+            pending_name = (names[stack[-1]] if stack else "site") + "_end"
+        elif key == "{":
+            if pending_name is None:
+                raise MocapFormatError("'{' without a joint", path, number)
+            names.append(pending_name)
+            parents.append(stack[-1] if stack else -1)
+            offsets.append([0.0, 0.0, 0.0])
+            channels.append(())
+            stack.append(len(names) - 1)
+            pending_name = None
+        elif key == "}":
+            if not stack:
+                raise MocapFormatError("unbalanced '}'", path, number)
+            stack.pop()
+        elif key == "OFFSET":
+            if not stack or len(tokens) != 4:
+                raise MocapFormatError("OFFSET needs three numbers inside a joint", path, number)
+            offsets[stack[-1]] = parse_floats(tokens[1:4], path, number)
+        elif key == "CHANNELS":
+            if not stack:
+                raise MocapFormatError("CHANNELS outside a joint", path, number)
+            count = int(parse_floats(tokens[1:2], path, number)[0])
+            names_ch = tuple(t.lower() for t in tokens[2:])
+            if len(names_ch) != count:
+                raise MocapFormatError(
+                    f"CHANNELS says {count} but lists {len(names_ch)}", path, number)
+            bad = [c for c in names_ch if c not in _ROT and c not in _POS]
+            if bad:
+                raise MocapFormatError(f"unknown channel {bad[0]!r}", path, number)
+            channels[stack[-1]] = names_ch
+        elif key == "MOTION":
+            motion_line = number
+            break
+        else:
+            raise MocapFormatError(f"unexpected {tokens[0]!r} in HIERARCHY", path, number)
+    if not names:
+        raise MocapFormatError("no HIERARCHY with a ROOT: not a BVH file", path)
+    if motion_line is None:
+        raise MocapFormatError("no MOTION section (file truncated after the hierarchy?)", path,
+                               number)
+    if stack:
+        raise MocapFormatError("hierarchy ends with unclosed '{'", path, motion_line)
+    header = [(i, raw.split()) for i, raw in enumerate(lines[motion_line:], start=motion_line + 1)]
+    header = [(i, t) for i, t in header if t]
+    if len(header) < 2 or header[0][1][0].lower() != "frames:" or \
+            " ".join(header[1][1][:2]).lower() != "frame time:":
+        raise MocapFormatError("MOTION must be followed by 'Frames: N' and 'Frame Time: s'", path,
+                               motion_line)
+    n_frames = int(parse_floats(header[0][1][1:2], path, header[0][0])[0])
+    frame_time = parse_floats(header[1][1][2:3], path, header[1][0])[0]
+    if frame_time <= 0:
+        raise MocapFormatError("Frame Time must be positive", path, header[1][0])
+    n_channels = sum(len(c) for c in channels)
+    rows = header[2:]
+    if len(rows) < n_frames:
+        raise MocapFormatError(
+            f"Frames says {n_frames} but only {len(rows)} frame lines follow (truncated?)", path,
+            rows[-1][0] if rows else header[1][0])
+    data = np.empty((n_frames, n_channels))
+    for t, (line, tokens) in enumerate(rows[:n_frames]):
+        if len(tokens) != n_channels:
+            raise MocapFormatError(
+                f"frame has {len(tokens)} values, the hierarchy has {n_channels} channels",
+                path, line)
+        data[t] = parse_floats(tokens, path, line)
+    offsets_arr = np.array(offsets)
+    scale = mm_per_unit if mm_per_unit is not None else _guess_mm_per_unit(offsets_arr, parents)
+    local = np.broadcast_to(np.eye(3), (n_frames, len(names), 3, 3)).copy()
+    root_position = np.zeros((n_frames, 3))
+    column = 0
+    for j, chans in enumerate(channels):
+        values = data[:, column:column + len(chans)]
+        column += len(chans)
+        rot = [i for i, c in enumerate(chans) if c in _ROT]
+        if rot:
+            order = "".join(_ROT[chans[i]] for i in rot)
+            local[:, j] = euler_to_matrix(np.deg2rad(values[:, rot]), order)
+        for axis, name in enumerate(_POS):
+            if name in chans:
+                if j != 0:
+                    raise MocapFormatError(
+                        f"joint {names[j]!r} has position channels; only the root may", path)
+                root_position[:, axis] = values[:, chans.index(name)]
+    skeleton = Skeleton(
+        names=tuple(names), parents=np.array(parents), offsets=offsets_arr * scale,
+        axes=np.broadcast_to(np.eye(3), (len(names), 3, 3)).copy(),
+        dofs=tuple(tuple(c[0] for c in ch if c in _ROT) for ch in channels))
+    return Motion(
+        skeleton=skeleton, root_positions=(root_position + offsets_arr[0]) * scale,
+        rotations=continuous_quats(matrix_to_quat(local)), fps=round(1.0 / frame_time, 3),
+        source=str(path), frame_numbers=np.arange(1, n_frames + 1))
