@@ -81,3 +81,15 @@ def test_exp_map_stays_continuous_past_half_a_turn(walk60):
     rotvec = X[:, cols]
     assert np.abs(np.diff(rotvec, axis=0)).max() < 0.1
     assert np.linalg.norm(rotvec[-1]) == pytest.approx(1.5 * np.pi, abs=1e-6)
+
+
+def test_markers_fast_path_matches_full_forward_kinematics(walk60, rng):
+    from gpdmgraph.motion import marker_indices
+
+    spec = FeatureSpec.fit([walk60])
+    X = spec.encode(walk60)[rng.integers(0, walk60.n_frames, 50)]
+    X = X + rng.normal(0, 0.1, X.shape)
+    ground = rng.normal(0, 500, (50, 2))
+    heading = rng.uniform(-np.pi, np.pi, 50)
+    full = spec.joint_positions(X, ground, heading)[:, marker_indices(spec.skeleton)]
+    assert np.allclose(spec.markers(X, ground, heading), full, atol=1e-9)

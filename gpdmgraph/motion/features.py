@@ -15,6 +15,7 @@ velocity terms from a given start, which is what the particle filter carries per
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -84,6 +85,13 @@ class FeatureSpec:
     def dim(self) -> int:
         """D, the length of a pose vector."""
         return int(self.keep.sum()) + len(ROOT_TERMS)
+
+    @cached_property
+    def _rotvec_columns(self) -> np.ndarray:
+        """(J-1, 3) pose-vector column of each rotation-vector component, -1 where dropped."""
+        columns = np.full(self.keep.shape, -1)
+        columns[self.keep] = np.arange(int(self.keep.sum()))
+        return columns
 
     @property
     def moving_joints(self) -> np.ndarray:
@@ -180,8 +188,38 @@ class FeatureSpec:
         return forward_kinematics_matrices(self.skeleton, root, self.local_matrices(X, heading))
 
     def markers(self, X: np.ndarray, ground: np.ndarray, heading: np.ndarray) -> np.ndarray:
-        """(P, 15, 3) evaluation markers (mm) of pose vectors; see :meth:`joint_positions`."""
-        return self.joint_positions(X, ground, heading)[:, marker_indices(self.skeleton), :]
+        """(P, 15, 3) evaluation markers (mm) of pose vectors; see :meth:`joint_positions`.
+
+        The particle filter's hot path: only the joints on the way to a marker are computed.
+        """
+        return self.selected_positions(X, ground, heading, marker_indices(self.skeleton))
+
+    def selected_positions(self, X: np.ndarray, ground: np.ndarray, heading: np.ndarray,
+                           joints: np.ndarray) -> np.ndarray:
+        """(P, len(joints), 3) positions (mm) of some joints, computing only their ancestors."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        n = X.shape[0]
+        ground = np.asarray(ground, dtype=float).reshape(-1, 2)
+        parents = self.skeleton.parents
+        needed = _with_ancestors(parents, joints)
+        rotating = np.array([j for j in needed if j > 0 and np.any(parents[needed] == j)])
+        rotvecs = np.empty((n, len(rotating), 3))
+        index = self._rotvec_columns[rotating - 1]
+        known = index >= 0
+        rotvecs[:] = self.fill[rotating - 1]
+        rotvecs[..., known] = X[:, index[known]]
+        # axes @ R(r) @ axes.T == R(axes @ r): rotate the rotation vectors into the rest frame.
+        axes = self.skeleton.axes[rotating]
+        rel = rotvec_to_matrix(np.einsum("jab,pjb->pja", axes, rotvecs))
+        slot = {int(j): i for i, j in enumerate(rotating)}
+        world = {0: root_rotation(np.asarray(heading, dtype=float), X[:, -5], X[:, -4])}
+        position = {0: np.stack([ground[:, 0], X[:, -6], ground[:, 1]], axis=1)}
+        for j in needed[1:]:
+            p = int(parents[j])
+            position[j] = position[p] + world[p] @ self.skeleton.offsets[j]
+            if j in slot:
+                world[j] = world[p] @ rel[:, slot[j]]
+        return np.stack([position[int(j)] for j in joints], axis=1)
 
     def decode(self, X: np.ndarray, start: RootStart, source: str = "decoded") -> Motion:
         """A :class:`Motion` from pose vectors (T, D) and the global root of the first frame."""
@@ -202,7 +240,7 @@ class FeatureSpec:
         rotvecs = np.broadcast_to(self.fill, (flat.shape[0],) + self.fill.shape).copy()
         rotvecs[:, self.keep] = flat[:, : int(self.keep.sum())]
         moving = rotvecs[:, self.moving_joints - 1]
-        tilt = matrix_to_quat(root_rotation(np.zeros(len(flat)), flat[:, -5], flat[:, -4]))
+        tilt = _tilt_quats(flat[:, -5], flat[:, -4])
         joints = _rotvec_quats(moving)
         out = np.concatenate([tilt[:, None, :], joints], axis=1)
         return out.reshape(X.shape[:-1] + out.shape[1:])
@@ -220,6 +258,23 @@ class FeatureSpec:
                    keep=np.asarray(arrays[prefix + "keep"], dtype=bool),
                    fill=np.asarray(arrays[prefix + "fill"], dtype=float),
                    fps=float(arrays[prefix + "fps"]))
+
+
+def _with_ancestors(parents: np.ndarray, joints: np.ndarray) -> list[int]:
+    """Sorted joints plus all their ancestors (parents come before children in a skeleton)."""
+    needed = set()
+    for j in np.asarray(joints).tolist():
+        while j >= 0 and j not in needed:
+            needed.add(j)
+            j = int(parents[j])
+    return sorted(needed)
+
+
+def _tilt_quats(pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
+    """Quaternions of Rx(pitch) @ Rz(roll)."""
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    return np.stack([cp * cr, sp * cr, -sp * sr, cp * sr], axis=-1)
 
 
 def _rotvec_quats(rotvecs: np.ndarray) -> np.ndarray:
