@@ -134,6 +134,7 @@ class Camera:
         try:
             with os.fdopen(fd, "w") as handle:
                 handle.write(text + "\n")
+            os.chmod(tmp, 0o644)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

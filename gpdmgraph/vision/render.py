@@ -55,7 +55,8 @@ TORSO = ((LSHOULDER, 60.0), (RSHOULDER, 60.0), (THORAX, 95.0), (PELVIS, 105.0),
 HEAD_RADIUS = 92.0
 REFERENCE_LEG_MM = 820.0  # hip -> knee -> ankle length the radii above are drawn for
 # Shading layers: (radius fraction, brightness); inner layers are brighter, so a part looks round.
-LAYERS = ((1.0, 0.62), (0.82, 0.78), (0.6, 0.92), (0.34, 1.05))
+# Eight small steps, each below the edge detector's threshold, so shading adds no contours.
+LAYERS = tuple((1.0 - 0.1 * k, 0.64 + 0.055 * k) for k in range(8))
 LIGHT = np.array([0.35, 0.85, 0.4]) / np.linalg.norm([0.35, 0.85, 0.4])
 
 
@@ -191,6 +192,7 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     os.close(fd)
     try:
         write(Path(tmp))
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,231 @@
+"""Edge + bidirectional silhouette log-likelihood of many poses at once (HumanEva baseline).
+
+For P poses (markers (P, 15, 3) mm) the 10 cones are projected to image trapezoids: the cone's
+axis between its two projected markers, with half-widths ``f * r / depth`` at each end. Three
+costs, each a mean in [0, 1] (Deutscher and Reid; Sigal, Balan and Black 2010):
+
+* edge: ``(1 - e)^2`` averaged over points on each trapezoid's two long sides, read off the
+  blurred edge map;
+* model outside the foreground: ``1 - fg`` averaged over points filling each trapezoid (area
+  weighted), read off a blurred foreground;
+* foreground not covered by the model: the share of a grid sample of foreground pixels that lie
+  in no trapezoid, with a soft margin of ``coverage_margin_px`` so the cost changes smoothly.
+
+``log p = -(edge_weight * edge + outside_weight * outside + uncovered_weight * uncovered)``.
+Everything is array arithmetic on (P, 10, samples) in float32: gathers from the observation's
+precomputed maps, and one small matrix product per block of poses for the coverage test.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpdmgraph.vision.body import CONE_MARKERS, BodyModel
+from gpdmgraph.vision.camera import Camera
+from gpdmgraph.vision.observe import Observation
+
+_BLOCK = 64  # poses per coverage block: keeps the (block, 40, N) product in cache
+
+
+@dataclass(frozen=True)
+class LikelihoodSettings:
+    """Weights and sample counts of the likelihood; saved with every run."""
+
+    edge_weight: float = 12.0
+    """Log-likelihood per unit of edge cost (mean ``(1 - edge)^2`` on the cones' sides)."""
+    outside_weight: float = 12.0
+    """Log-likelihood per unit of model area lying outside the foreground."""
+    uncovered_weight: float = 12.0
+    """Log-likelihood per unit of foreground area the model leaves uncovered."""
+    edge_samples: int = 8
+    """Points sampled along each of a cone's two projected sides."""
+    fill_along: int = 5
+    """Rows of points filling each cone's projection, along its axis."""
+    fill_across: int = 3
+    """Points per row filling each cone's projection, across its axis."""
+    coverage_margin_px: float = 2.0
+    """Width (px) of the soft boundary in the coverage test: a foreground point this far inside
+    a cone counts fully covered, this far outside not at all."""
+
+
+@dataclass(frozen=True)
+class ProjectedCones:
+    """The 10 cones of P poses in the image (all float32, px)."""
+
+    start: np.ndarray   # (P, 10, 2)
+    axis: np.ndarray    # (P, 10, 2) unit direction start -> end
+    length: np.ndarray  # (P, 10)
+    r0: np.ndarray      # (P, 10) half-width at the start
+    r1: np.ndarray      # (P, 10) half-width at the end
+    depth: np.ndarray   # (P, 10) mean camera depth (mm) of the cone's two ends
+
+    @property
+    def normal(self) -> np.ndarray:
+        return np.stack([-self.axis[..., 1], self.axis[..., 0]], axis=-1)
+
+
+def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
+    """Project the cones of markers (P, 15, 3) mm to image trapezoids."""
+    m = np.asarray(markers, dtype=np.float32).reshape(-1, 15, 3)
+    cam = camera.to_camera(m)
+    pix = camera.project_camera(cam)
+    depth = np.maximum(cam[..., 2], np.float32(1.0))
+    a = pix[:, CONE_MARKERS[:, 0]]
+    b = pix[:, CONE_MARKERS[:, 1]]
+    f = np.float32(camera.focal)
+    r0 = f * body.radii[:, 0].astype(np.float32) / depth[:, CONE_MARKERS[:, 0]]
+    r1 = f * body.radii[:, 1].astype(np.float32) / depth[:, CONE_MARKERS[:, 1]]
+    d = b - a
+    length = np.sqrt((d * d).sum(axis=-1))
+    length = np.maximum(length, np.float32(1e-3))
+    mean_depth = 0.5 * (depth[:, CONE_MARKERS[:, 0]] + depth[:, CONE_MARKERS[:, 1]])
+    return ProjectedCones(a, d / length[..., None], length, r0, r1, mean_depth)
+
+
+def _gather(padded: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Nearest-pixel values of a 1-px zero-padded map at image coordinates (x, y)."""
+    h, w = padded.shape
+    ix = np.clip(np.rint(x).astype(np.int32) + 1, 0, w - 1)
+    iy = np.clip(np.rint(y).astype(np.int32) + 1, 0, h - 1)
+    return padded.ravel()[iy * w + ix]
+
+
+def _points(cones: ProjectedCones, t: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Image points ``start + t L u + s r(t) n`` for fractions t (K,) and side offsets s (K,)."""
+    t = t.astype(np.float32)
+    s = s.astype(np.float32)
+    along = cones.length[..., None] * t                                    # (P, 10, K)
+    across = (cones.r0[..., None] + (cones.r1 - cones.r0)[..., None] * t) * s
+    ux, uy = cones.axis[..., 0:1], cones.axis[..., 1:2]
+    x = cones.start[..., 0:1] + along * ux - across * uy
+    y = cones.start[..., 1:2] + along * uy + across * ux
+    return x, y
+
+
+# Which cones can hide which cone's edges: arms and torso hide each other, and each leg hides
+# the other. These are the occlusions of walking and gestures seen from the side; a cone's edge
+# point is hidden when it lies inside one of these cones and that cone is nearer the camera.
+_OCCLUDERS = {0: (2, 3, 4, 5), 2: (0,), 3: (0,), 4: (0,), 5: (0,),
+              6: (8, 9), 7: (8, 9), 8: (6, 7), 9: (6, 7)}
+
+
+def _occlusion_tests(samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Index arrays of the (edge point, occluder) tests: point cone, point index in its cone's
+    samples, occluder cone; and the start of each tested point's run of tests (for reduceat)."""
+    cone, point, occluder = [], [], []
+    for c, occ in _OCCLUDERS.items():
+        for k in range(samples):
+            for o in occ:
+                cone.append(c)
+                point.append(k)
+                occluder.append(o)
+    cone_a, point_a, occ_a = (np.array(v, dtype=np.intp) for v in (cone, point, occluder))
+    flat = cone_a * samples + point_a
+    starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
+    return flat, occ_a, starts, flat[starts]
+
+
+def _visible(cones: ProjectedCones, depth: np.ndarray, x: np.ndarray, y: np.ndarray
+             ) -> np.ndarray:
+    """(P, 10 * K) float32: 1 where an edge point (x, y (P, 10, K)) is not hidden by a nearer
+    cone (per ``_OCCLUDERS``, cones' mean depths (P, 10) deciding which is nearer)."""
+    n_poses, _, k = x.shape
+    flat, occ, starts, tested = _occlusion_tests(k)
+    px = x.reshape(n_poses, -1)[:, flat]
+    py = y.reshape(n_poses, -1)[:, flat]
+    dx = px - cones.start[:, occ, 0]
+    dy = py - cones.start[:, occ, 1]
+    ux, uy = cones.axis[:, occ, 0], cones.axis[:, occ, 1]
+    t = dx * ux + dy * uy
+    s = np.abs(dx * uy - dy * ux)
+    length = cones.length[:, occ]
+    r0 = cones.r0[:, occ]
+    radius = r0 + (cones.r1[:, occ] - r0) * (t / length)
+    nearer = depth[:, occ] < depth[:, flat // k]
+    hidden = (t >= 0) & (t <= length) & (s <= radius) & nearer
+    visible = np.ones((n_poses, x.shape[1] * k), np.float32)
+    visible[:, tested] = ~np.logical_or.reduceat(hidden, starts, axis=1)
+    return visible
+
+
+def edge_cost(cones: ProjectedCones, obs: Observation, settings: LikelihoodSettings) -> np.ndarray:
+    """(P,) mean ``(1 - edge)^2`` over the visible points on the cones' projected sides."""
+    k = settings.edge_samples
+    t = np.tile((np.arange(k) + 0.5) / k, 2)
+    s = np.repeat([-1.0, 1.0], k)
+    x, y = _points(cones, t, s)
+    miss = 1.0 - _gather(obs.edges_padded, x, y)
+    visible = _visible(cones, cones.depth, x, y)
+    total = (miss * miss).reshape(len(x), -1)
+    return (total * visible).sum(axis=1) / np.maximum(visible.sum(axis=1), np.float32(1.0))
+
+
+def outside_cost(cones: ProjectedCones, obs: Observation,
+                 settings: LikelihoodSettings) -> np.ndarray:
+    """(P,) share of the model's projected area (area weighted over cones) off the foreground."""
+    na, nc = settings.fill_along, settings.fill_across
+    t = np.repeat((np.arange(na) + 0.5) / na, nc)
+    s = np.tile((np.arange(nc) + 0.5) / nc * 2.0 - 1.0, na)
+    x, y = _points(cones, t, s)
+    off = 1.0 - _gather(obs.fg_soft, x, y).mean(axis=-1)                    # (P, 10)
+    area = cones.length * (cones.r0 + cones.r1)
+    return (off * area).sum(axis=1) / np.maximum(area.sum(axis=1), np.float32(1e-6))
+
+
+def uncovered_cost(cones: ProjectedCones, obs: Observation,
+                   settings: LikelihoodSettings) -> np.ndarray:
+    """(P,) share of sampled foreground pixels that fall in none of the pose's cones.
+
+    A point q is inside a trapezoid when four affine functions of q are all <= 0: -t, t - L,
+    s - r(t) and -s - r(t) (t along the axis, s across it). Their coefficients for every pose and
+    cone form one (P * 40, 3) matrix, so the test of all points is a matrix product; the signed
+    margin max-over-sides, min-over-cones becomes a soft coverage through a linear ramp.
+    """
+    q = obs.fg_points
+    n_poses = cones.length.shape[0]
+    if len(q) == 0:
+        return np.zeros(n_poses, np.float32)
+    ux, uy = cones.axis[..., 0], cones.axis[..., 1]
+    nx, ny = -uy, ux
+    ax, ay = cones.start[..., 0], cones.start[..., 1]
+    ua = ux * ax + uy * ay
+    na = nx * ax + ny * ay
+    k = (cones.r1 - cones.r0) / cones.length
+    coef = np.stack([
+        np.stack([-ux, -uy, ua], axis=-1),
+        np.stack([ux, uy, -ua - cones.length], axis=-1),
+        np.stack([nx - k * ux, ny - k * uy, -na + k * ua - cones.r0], axis=-1),
+        np.stack([-nx - k * ux, -ny - k * uy, na + k * ua - cones.r0], axis=-1),
+    ], axis=2).astype(np.float32)                                           # (P, 10, 4, 3)
+    qh = np.concatenate([q.T, np.ones((1, len(q)), np.float32)]).astype(np.float32)  # (3, N)
+    covered = np.empty(n_poses, np.float32)
+    half = np.float32(0.5 / settings.coverage_margin_px)
+    for lo in range(0, n_poses, _BLOCK):
+        block = coef[lo:lo + _BLOCK]
+        g = (block.reshape(-1, 3) @ qh).reshape(len(block), 10, 4, -1)
+        margin = g.max(axis=2).min(axis=1)                                   # (B, N)
+        covered[lo:lo + _BLOCK] = np.clip(0.5 - margin * half, 0.0, 1.0).mean(axis=1)
+    return 1.0 - covered
+
+
+def likelihood_terms(markers: np.ndarray, observation: Observation, camera: Camera,
+                     body: BodyModel, settings: LikelihoodSettings = LikelihoodSettings()
+                     ) -> dict[str, np.ndarray]:
+    """The three costs (P,) each in [0, 1]: ``edge``, ``outside`` and ``uncovered``."""
+    cones = project_cones(markers, camera, body)
+    return {"edge": edge_cost(cones, observation, settings),
+            "outside": outside_cost(cones, observation, settings),
+            "uncovered": uncovered_cost(cones, observation, settings)}
+
+
+def log_likelihood(markers: np.ndarray, observation: Observation, camera: Camera,
+                   body: BodyModel, settings: LikelihoodSettings = LikelihoodSettings()
+                   ) -> np.ndarray:
+    """(P,) float64 log-likelihood (up to a constant) of poses given by markers (P, 15, 3) mm."""
+    terms = likelihood_terms(markers, observation, camera, body, settings)
+    total = (settings.edge_weight * terms["edge"].astype(np.float64)
+             + settings.outside_weight * terms["outside"]
+             + settings.uncovered_weight * terms["uncovered"])
+    return -total
