@@ -34,7 +34,7 @@ class DynamicsModel(Protocol):
     def initial_particles(
         self, pose: np.ndarray, n: int, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Seeds from a first-frame pose (D,) by Eqs. 11-14: spaces (n,) int, latent points (n, d)."""
+        """Seeds from a first-frame pose (D,) by Eqs. 11-14: spaces (n,), latent points (n, d)."""
 
     def inter_transition(
         self, space: np.ndarray, z: np.ndarray, poses: np.ndarray, rng: np.random.Generator
