@@ -53,8 +53,9 @@ class Camera:
         K = self.K
         if K[0, 0] <= 0 or K[1, 1] <= 0 or abs(np.linalg.det(K)) < 1e-9:
             raise CameraError("field 'K' is not invertible (focal lengths must be positive)")
-        if np.any(K[2] != (0.0, 0.0, 1.0)) or K[1, 0] != 0.0:
-            raise CameraError("field 'K' must be upper triangular with last row (0, 0, 1)")
+        if np.any(K[2] != (0.0, 0.0, 1.0)) or K[1, 0] != 0.0 or K[0, 1] != 0.0:
+            raise CameraError("field 'K' must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] "
+                              "(no skew, as OpenCV)")
         R = self.R
         if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
             raise CameraError("field 'R' is not a rotation matrix")
@@ -98,7 +99,7 @@ class Camera:
             yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * xy
             x, y = xd, yd
         K = self.K
-        u = K[0, 0] * x + K[0, 1] * y + K[0, 2]
+        u = K[0, 0] * x + K[0, 2]
         v = K[1, 1] * y + K[1, 2]
         return np.stack([u, v], axis=-1).astype(x.dtype, copy=False)
 

@@ -1,0 +1,53 @@
+"""Shared data of the vision tests: the CMU 07_05 walk and rendered bundles of it, made once."""
+
+from __future__ import annotations
+
+import atexit
+import functools
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from gpdmgraph import datasets
+from gpdmgraph.motion import Motion, landmark_indices, load_motion
+from gpdmgraph.vision.body import BodyModel
+from gpdmgraph.vision.camera import Camera
+from gpdmgraph.vision.render import render_capture
+
+_ROOT = Path(tempfile.mkdtemp(prefix="gpdmgraph-vision-tests-"))
+atexit.register(shutil.rmtree, _ROOT, True)
+
+
+@functools.cache
+def walk() -> Motion:
+    """CMU 07_05 at 60 Hz, frames 1-150 (the walking test protocol)."""
+    return load_motion(datasets.path("07_05")).resample(60).select(1, 150)
+
+
+@functools.cache
+def walk_landmarks() -> np.ndarray:
+    """(150, 20, 3) mm landmarks of the walk."""
+    motion = walk()
+    return motion.joint_positions()[:, landmark_indices(motion.skeleton)]
+
+
+@functools.cache
+def walk_camera() -> Camera:
+    return Camera.default_for(walk().root_positions)
+
+
+@functools.cache
+def walk_body() -> BodyModel:
+    return BodyModel.from_markers(walk_landmarks()[:, :15])
+
+
+@functools.cache
+def walk_bundle(first: int = 1, last: int = 150, seed: int = 0) -> Path:
+    """A capture bundle of walk frames first..last (1-based), rendered once per test run."""
+    motion = walk()
+    out = _ROOT / f"walk-{first}-{last}-{seed}"
+    return render_capture(walk_landmarks()[first - 1:last], walk_camera(), out, seed=seed,
+                          root=motion.root_positions[first - 1:last],
+                          frames=motion.frame_numbers[first - 1:last], source=motion.source)
