@@ -29,6 +29,9 @@ LOG_ALPHA_INIT = np.array([0.0, 0.0, np.log(0.1), np.log(100.0)])
 LOG_ALPHA_BOUNDS = ((-8.0, 6.0), (-8.0, 8.0), (-12.0, 6.0), (-4.0, 14.0))
 """Initial values and L-BFGS-B bounds of the log-hyperparameters (see gp.kernels for order)."""
 
+STALL_WINDOW = 10
+"""A round stops when the objective fell by less than ``tol * |f|`` over this many iterations."""
+
 ProgressCallback = Callable[[int, int], None]
 """``callback(iterations_done, iteration_budget)``, called after every L-BFGS iteration."""
 
@@ -72,7 +75,9 @@ class GPDM:
     * ``balanced``: balanced GPDM, the dynamics term weighted by lambda = D / d;
     * ``max_iter``: L-BFGS iterations per round (W is re-solved in closed form between rounds);
     * ``n_rounds``: rounds of (L-BFGS over latent points and log-hyperparameters, then W);
-    * ``tol``: L-BFGS relative objective tolerance (``ftol``); a round stops earlier when met;
+    * ``tol``: a round stops once the objective fell by less than ``tol * |objective|`` over
+      the last ``STALL_WINDOW`` iterations (MAP GPDM objectives creep for long; this stops the
+      creep, and a warm start, already near its optimum, stops early);
     * ``seed``: seed of the generator used to jitter warm-started latent points;
     * ``callback``: ``callback(iterations_done, iteration_budget)`` for progress bars.
 
@@ -89,7 +94,7 @@ class GPDM:
         balanced: bool = False,
         max_iter: int = 100,
         n_rounds: int = 3,
-        tol: float = 1e-7,
+        tol: float = 1e-4,
         seed: int = 0,
         callback: ProgressCallback | None = None,
     ):
@@ -123,7 +128,7 @@ class GPDM:
         mean, scale = self._standardisation(Y)
         Ys = (Y - mean) / scale
         lengths = [len(s) for s in seqs]
-        idx_in, idx_out, first = _dynamics_indices(lengths)
+        pairs = _dynamics_indices(lengths)
         if warm_start is not None:
             X, log_beta, log_alpha, w = self._warm_init(warm_start, seqs, Ys, scale)
         else:
@@ -142,31 +147,37 @@ class GPDM:
             Xc = th[:nx].reshape(n, d)
             lb, la = th[nx:nx + 2], th[nx + 2:]
             try:
-                fy, gXy, gb = objective.mapping_term(Xc, Ys * w, lb)
-                fx, gXx, ga = objective.dynamics_term(Xc, idx_in, idx_out, first, la)
+                f, gX, gb, ga = objective.negative_log_posterior(Xc, Ys * w, lb, la, pairs, lam)
             except np.linalg.LinAlgError as exc:
                 raise _Breakdown(str(exc)) from exc
-            f = fy + lam * fx + lb.sum() + la.sum()
-            g = np.concatenate([(gXy + lam * gXx).ravel(), gb + 1.0, lam * ga + 1.0])
+            g = np.concatenate([gX.ravel(), gb, ga])
             if not (np.isfinite(f) and np.all(np.isfinite(g))):
                 raise _Breakdown("non-finite objective")
             if f < best.get("f", np.inf):
                 best["f"], best["theta"] = f, th.copy()
             return f, g
 
-        def on_iter(_xk: np.ndarray) -> None:
+        history: list[float] = []
+
+        def on_iter(intermediate_result) -> None:
             nonlocal total_iter
             total_iter += 1
             if self.callback is not None:
                 self.callback(min(total_iter, budget), budget)
+            f = float(intermediate_result.fun)
+            history.append(f)
+            if (len(history) > STALL_WINDOW
+                    and history[-STALL_WINDOW - 1] - f < self.tol * max(1.0, abs(f))):
+                raise StopIteration
 
         for _ in range(int(self.n_rounds)):
             best.clear()
+            history.clear()
             try:
                 res = minimize(fun, theta, jac=True, method="L-BFGS-B", bounds=bounds,
                                callback=on_iter,
-                               options={"maxiter": int(self.max_iter), "ftol": self.tol,
-                                        "gtol": 1e-5, "maxcor": 20})
+                               options={"maxiter": int(self.max_iter), "ftol": 1e-12,
+                                        "gtol": 1e-6, "maxcor": 20})
                 theta = res.x
             except _Breakdown:
                 if "theta" not in best:
@@ -189,7 +200,9 @@ class GPDM:
         self.mean_, self.scale_ = mean, scale
         self.sequence_lengths_ = lengths
         self.n_iter_ = total_iter
-        self.objective_ = self._objective_value(Ys, idx_in, idx_out, first, lam)
+        self.objective_ = objective.negative_log_posterior(
+            self.Z_, Ys * w, self.log_beta_, self.log_alpha_, pairs, lam)[0] \
+            + objective.weight_terms(w, n)
         if not (np.isfinite(self.objective_) and np.all(np.isfinite(self.Z_))):
             raise FitError("GPDM fit produced a non-finite model")
         self._prepare()
@@ -205,13 +218,6 @@ class GPDM:
         if not np.any(varying):
             raise FitError("all training poses are the same (constant poses)")
         return mean, np.where(varying, std, 1.0)
-
-    def _objective_value(self, Ys, idx_in, idx_out, first, lam) -> float:
-        """The full negative log posterior (W terms included) at the learned state."""
-        fy, _, _ = objective.mapping_term(self.Z_, Ys * self.W_, self.log_beta_)
-        fx, _, _ = objective.dynamics_term(self.Z_, idx_in, idx_out, first, self.log_alpha_)
-        return float(fy + objective.weight_terms(self.W_, len(Ys)) + lam * fx
-                     + self.log_beta_.sum() + self.log_alpha_.sum())
 
     def _warm_init(self, prev: GPDM, seqs: list, Ys: np.ndarray, scale: np.ndarray):
         """Latent points and hyperparameters from a previous fit.
@@ -282,7 +288,7 @@ class GPDM:
         Ks = kernels.rbf_linear_white(Z, self.log_alpha_, self._Xin)
         mean = Ks @ self._dyn_alpha
         var = kernels.rbf_linear_white_diag(Z, self.log_alpha_)
-        var -= np.einsum("ij,ij->i", Ks @ self._Kx_inv, Ks)
+        var -= _quad_form(Ks, self._Kx_inv)
         return mean, np.maximum(var, np.exp(-self.log_alpha_[3]))
 
     def predict_pose(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -295,7 +301,7 @@ class GPDM:
         Ks = kernels.rbf_white(Z, self.log_beta_, self.Z_)
         mean = Ks @ self._pose_alpha + self.mean_
         var = kernels.rbf_white_diag(len(Z), self.log_beta_)
-        var -= np.einsum("ij,ij->i", Ks @ self._Ky_inv, Ks)
+        var -= _quad_form(Ks, self._Ky_inv)
         return mean, np.maximum(var, np.exp(-self.log_beta_[1]))
 
     def mean_prediction(self, z1: np.ndarray, T: int) -> np.ndarray:
@@ -382,7 +388,8 @@ class GPDM:
                                                     model.log_alpha_, model.log_beta_)):
             raise ModelFileError(f"fields '{prefix}*': non-finite GPDM values")
         try:
-            model._prepare()
+            with threadpool_limits(limits=1, user_api="blas"):  # the same arithmetic as fit
+                model._prepare()
         except FitError as exc:
             raise ModelFileError(f"fields '{prefix}*': {exc}") from exc
         return model
@@ -399,6 +406,15 @@ class GPDM:
             return cls.from_arrays(arrays)
         except ModelFileError as exc:
             raise ModelFileError(str(exc), path) from exc
+
+
+def _quad_form(Ks: np.ndarray, K_inv: np.ndarray) -> np.ndarray:
+    """Rows' k' K^-1 k for cross-covariances Ks (P,N): one (P,N) x (N,N) product.
+
+    Double precision is needed: with a small learned noise K^-1 is large, and single precision
+    loses the variance to cancellation (measured: errors of 1e-2 on variances of 1e-6).
+    """
+    return np.einsum("ij,ij->i", Ks @ K_inv, Ks)
 
 
 def _dynamics_indices(lengths: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -39,14 +39,35 @@ def sq_dists(A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
     return R
 
 
+def _cross_rbf(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear: float):
+    """scale * exp(-gamma/2 |z - x|^2) + linear * z.x for test rows Z (P,d), training X (N,d).
+
+    One matrix product and in-place updates: exp(-g/2 |z|^2 - g/2 |x|^2 + g z.x), so a call for
+    a thousand particles makes two (P,N) arrays and no more.
+    """
+    G = Z @ X.T
+    K = G * gamma
+    K += (-0.5 * gamma) * np.einsum("ij,ij->i", X, X)[None, :]
+    K += (-0.5 * gamma) * np.einsum("ij,ij->i", Z, Z)[:, None]
+    np.minimum(K, 0.0, out=K)
+    np.exp(K, out=K)
+    if scale != 1.0:
+        K *= scale
+    if linear:
+        G *= linear
+        K += G
+    return K
+
+
 def rbf_white(X: np.ndarray, log_beta: np.ndarray, X2: np.ndarray | None = None) -> np.ndarray:
     """Mapping kernel: training covariance K(X, X) (with noise) or cross-covariance K(X, X2)."""
     gamma = np.exp(log_beta[0])
-    K = sq_dists(X, X2)
+    if X2 is not None:
+        return _cross_rbf(X, X2, gamma, 1.0, 0.0)
+    K = sq_dists(X)
     K *= -0.5 * gamma
     np.exp(K, out=K)
-    if X2 is None:
-        K[np.diag_indices_from(K)] += np.exp(-log_beta[1]) + JITTER
+    K[np.diag_indices_from(K)] += np.exp(-log_beta[1]) + JITTER
     return K
 
 
@@ -76,13 +97,14 @@ def rbf_linear_white(
 ) -> np.ndarray:
     """Dynamics kernel: training covariance K(X, X) (with noise) or cross-covariance K(X, X2)."""
     a1, a2, a3, _ = np.exp(log_alpha)
-    K = sq_dists(X, X2)
+    if X2 is not None:
+        return _cross_rbf(X, X2, a2, a1, a3)
+    K = sq_dists(X)
     K *= -0.5 * a2
     np.exp(K, out=K)
     K *= a1
-    K += a3 * (X @ (X if X2 is None else X2).T)
-    if X2 is None:
-        K[np.diag_indices_from(K)] += np.exp(-log_alpha[3]) + JITTER
+    K += a3 * (X @ X.T)
+    K[np.diag_indices_from(K)] += np.exp(-log_alpha[3]) + JITTER
     return K
 
 

@@ -103,3 +103,23 @@ def closed_form_weights(X: np.ndarray, Y: np.ndarray, log_beta: np.ndarray) -> n
     A = cho_solve((L, True), Y, check_finite=False)
     quad = np.sum(A * Y, axis=0)
     return np.sqrt(X.shape[0] / (quad + 1.0 / KAPPA**2))
+
+
+def negative_log_posterior(
+    X: np.ndarray,
+    Yw: np.ndarray,
+    log_beta: np.ndarray,
+    log_alpha: np.ndarray,
+    pairs: tuple[np.ndarray, np.ndarray, np.ndarray],
+    lam: float = 1.0,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """The objective for fixed W (W-scaled poses Yw) and its gradients.
+
+    ``pairs = (idx_in, idx_out, first)`` index the dynamics pairs and the sequences' first
+    points. Returns the value (without the constant W terms), dL/dX, dL/dlog_beta and
+    dL/dlog_alpha; the 1/theta priors add ``sum(log theta)``.
+    """
+    fy, gXy, gb = mapping_term(X, Yw, log_beta)
+    fx, gXx, ga = dynamics_term(X, *pairs, log_alpha)
+    value = fy + lam * fx + float(np.sum(log_beta) + np.sum(log_alpha))
+    return value, gXy + lam * gXx, gb + 1.0, lam * ga + 1.0

@@ -1,0 +1,84 @@
+"""GPDM kernels: training and cross forms agree; gradients match finite differences."""
+
+import numpy as np
+import pytest
+
+from gpdmgraph.gp import kernels
+
+RNG_SEED = 3
+
+
+def _data():
+    rng = np.random.default_rng(RNG_SEED)
+    X = rng.normal(size=(12, 3))
+    G = rng.normal(size=(12, 12))
+    return X, G + G.T
+
+
+def _rel_err(analytic, numeric):
+    return np.max(np.abs(analytic - numeric) / np.maximum(np.abs(numeric), 1e-3))
+
+
+def test_sq_dists_matches_direct():
+    rng = np.random.default_rng(0)
+    A, B = rng.normal(size=(7, 3)), rng.normal(size=(5, 3))
+    direct = ((A[:, None, :] - B[None, :, :]) ** 2).sum(-1)
+    np.testing.assert_allclose(kernels.sq_dists(A, B), direct, atol=1e-12)
+    assert np.all(np.diag(kernels.sq_dists(A)) == 0.0)
+
+
+@pytest.mark.parametrize(
+    ("kern", "diag", "log_theta"),
+    [
+        (kernels.rbf_white, None, np.array([0.4, 3.0])),
+        (kernels.rbf_linear_white, kernels.rbf_linear_white_diag, np.array([0.2, -0.3, -1.5, 4.0])),
+    ],
+)
+def test_training_covariance_is_cross_plus_noise(kern, diag, log_theta):
+    X, _ = _data()
+    K = kern(X, log_theta)
+    noise = np.exp(-log_theta[-1]) + kernels.JITTER
+    np.testing.assert_allclose(K, kern(X, log_theta, X) + noise * np.eye(len(X)), atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(K) > 0)
+    expected_diag = (kernels.rbf_white_diag(len(X), log_theta) if diag is None
+                     else diag(X, log_theta))
+    np.testing.assert_allclose(np.diag(K), expected_diag + kernels.JITTER, atol=1e-12)
+
+
+def test_rbf_white_value():
+    X = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 2.0]])
+    K = kernels.rbf_white(X, np.log([0.5, 10.0]), X[:1])
+    np.testing.assert_allclose(K[:, 0], [1.0, np.exp(-0.25 * 9.0)], rtol=1e-14)
+
+
+def test_rbf_linear_white_value():
+    X = np.array([[1.0, 0.0, 0.0], [1.0, 2.0, 2.0]])
+    K = kernels.rbf_linear_white(X, np.log([2.0, 0.5, 0.1, 10.0]), X[:1])
+    np.testing.assert_allclose(K[:, 0], [2.0 + 0.1, 2.0 * np.exp(-0.25 * 8.0) + 0.1], rtol=1e-14)
+
+
+@pytest.mark.parametrize(
+    ("kern", "grad", "log_theta"),
+    [
+        (kernels.rbf_white, kernels.rbf_white_grad, np.array([0.4, 3.0])),
+        (kernels.rbf_linear_white, kernels.rbf_linear_white_grad,
+         np.array([0.2, -0.3, -1.5, 4.0])),
+    ],
+)
+def test_kernel_gradients_match_finite_differences(kern, grad, log_theta):
+    X, G = _data()
+    dX, dtheta = grad(X, log_theta, G)
+    h = 1e-6
+
+    def loss(Xc, th):
+        return np.sum(G * kern(Xc, th))
+
+    num_X = np.zeros_like(X)
+    for idx in np.ndindex(*X.shape):
+        e = np.zeros_like(X)
+        e[idx] = h
+        num_X[idx] = (loss(X + e, log_theta) - loss(X - e, log_theta)) / (2 * h)
+    num_t = np.array([(loss(X, log_theta + h * e) - loss(X, log_theta - h * e)) / (2 * h)
+                      for e in np.eye(len(log_theta))])
+    assert _rel_err(dX, num_X) < 1e-5
+    assert _rel_err(dtheta, num_t) < 1e-5
