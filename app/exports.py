@@ -1,0 +1,73 @@
+"""Exports for coaches: the overlay video (cylinders drawn over the video) and the markers CSV."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+
+from app.geometry import TRACKED_RGB, TRUTH_RGB, draw_bodies
+from app.runs import RunData, VideoFrames
+from gpdmgraph.errors import BundleError
+from gpdmgraph.motion.skeleton import MARKER_NAMES
+from gpdmgraph.vision.body import BodyModel
+
+
+def markers_csv(run: RunData) -> str:
+    """One row per frame: frame (0-based), source frame, error (mm), then x, y, z (mm) of each
+    of the 15 tracked markers (and the truth's, when the run has it)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    header = ["frame", "frame_number", "error_mm"]
+    header += [f"{name}_{axis}" for name in MARKER_NAMES for axis in "xyz"]
+    if run.truth is not None:
+        header += [f"truth_{name}_{axis}" for name in MARKER_NAMES for axis in "xyz"]
+    writer.writerow(header)
+    est = run.arrays["estimate_markers"].reshape(run.n_frames, -1)
+    truth = None if run.truth is None else run.truth.reshape(run.n_frames, -1)
+    for t in range(run.n_frames):
+        row = [t, int(run.arrays["frame_numbers"][t]),
+               "" if run.error_mm is None else f"{run.error_mm[t]:.2f}"]
+        row += [f"{v:.2f}" for v in est[t]]
+        if truth is not None:
+            row += [f"{v:.2f}" for v in truth[t]]
+        writer.writerow(row)
+    return buffer.getvalue()
+
+
+def overlay_video(run: RunData, video: VideoFrames, out_path: Path, truth: bool = True,
+                  progress: Callable[[int], None] | None = None) -> Path:
+    """Write the video with the tracked body (orange) and, when asked and present, the truth
+    (green) drawn over every frame, as MP4 (written to a temporary file, then moved)."""
+    camera = video.bundle.camera
+    reference = run.truth if run.truth is not None else run.arrays["estimate_markers"]
+    body = BodyModel.from_markers(reference)
+    out_path = Path(out_path)
+    fd, tmp = tempfile.mkstemp(prefix=".overlay-", suffix=".mp4", dir=out_path.parent)
+    os.close(fd)
+    writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), camera.fps,
+                             (camera.width, camera.height))
+    try:
+        if not writer.isOpened():
+            raise BundleError("OpenCV cannot write MP4 video", out_path)
+        frames = min(run.n_frames, video.n_frames)
+        for t in range(frames):
+            image = video.image(t)[:, :, ::-1]
+            bodies = []
+            if truth and run.truth is not None:
+                bodies.append((run.truth[t], TRUTH_RGB[::-1], 0.35))
+            bodies.append((run.arrays["estimate_markers"][t], TRACKED_RGB[::-1], 0.45))
+            writer.write(draw_bodies(image, camera, body, bodies))
+            if progress is not None:
+                progress(t + 1)
+        writer.release()
+        os.replace(tmp, out_path)
+    finally:
+        writer.release()
+        Path(tmp).unlink(missing_ok=True)
+    return out_path

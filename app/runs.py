@@ -1,0 +1,325 @@
+"""The runs, models and capture bundles under the data folder, and per-frame views of a run.
+
+A run is a ``<name>.run.npz`` file (ARCHITECTURE section 3; written by ``gpdmgraph.track.run``):
+a JSON ``header`` plus per-frame arrays. This module reads it by that file contract, keeps loaded
+runs in memory (they are small: T x P numbers), and answers the questions the API and the scene
+ask: a run's summary, one frame's numbers, its capture bundle's video frames by index.
+
+Every path that comes from a request goes through :func:`inside`, which refuses anything that
+does not resolve inside the data folder.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from gpdmgraph.errors import BundleError, InputError, RunFileError
+from gpdmgraph.gp.io import parse_header, read_npz
+
+RUN_SUFFIX = ".run.npz"
+MODEL_SUFFIX = ".gpdmgraph.npz"
+RUN_FORMAT, RUN_VERSION = "gpdmgraph-run", 1
+REQUIRED = ("estimate_markers", "estimate_pose", "estimate_ground", "estimate_heading",
+            "particles_space", "particles_z", "particles_weight", "jumps", "ess",
+            "stage_seconds", "frame_numbers")
+STAGES = ("likelihood", "resampling", "inter-transition", "intra-transition", "mapping")
+
+
+class PathOutsideError(InputError):
+    """A path from a request that resolves outside the data folder."""
+
+
+def inside(root: Path, relative: str | Path) -> Path:
+    """``root / relative`` resolved, refusing absolute paths, ``..`` escapes and symlinks out."""
+    root = Path(root).resolve()
+    candidate = Path(relative)
+    if candidate.is_absolute():
+        resolved = candidate.resolve()
+    else:
+        resolved = (root / candidate).resolve()
+    if resolved != root and root not in resolved.parents:
+        raise PathOutsideError(f"path {str(relative)!r} is outside the data folder")
+    return resolved
+
+
+@dataclass
+class RunData:
+    """One loaded run: its header, arrays and where its files are."""
+
+    id: str
+    path: Path
+    header: dict
+    arrays: dict[str, np.ndarray]
+    bundle_path: Path | None
+    model_path: Path | None
+    mtime: float = -1.0
+    error_mm: np.ndarray | None = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.error_mm = self.arrays.get("error_mm")
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.arrays["estimate_markers"].shape[0])
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.arrays["particles_space"].shape[1])
+
+    @property
+    def n_spaces(self) -> int:
+        return int(self.arrays["jumps"].shape[1])
+
+    @property
+    def truth(self) -> np.ndarray | None:
+        return self.arrays.get("truth_markers")
+
+    def summary(self) -> dict:
+        """What the run list and the run page show."""
+        err = self.error_mm
+        return {
+            "id": self.id,
+            "file": self.path.name,
+            "method": self.header.get("method"),
+            "seed": self.header.get("seed"),
+            "settings": self.header.get("settings", {}),
+            "frames": self.n_frames,
+            "particles": self.n_particles,
+            "spaces": self.n_spaces,
+            "latent_dim": int(self.arrays["particles_z"].shape[2]),
+            "bundle": None if self.bundle_path is None else str(self.bundle_path),
+            "model": None if self.model_path is None else str(self.model_path),
+            "has_truth": self.truth is not None,
+            "mean_error_mm": None if err is None else float(np.mean(err)),
+            "median_error_mm": None if err is None else float(np.median(err)),
+            "mean_ess": float(np.mean(self.arrays["ess"])),
+            "seconds": float(np.sum(self.arrays["stage_seconds"])),
+            "stages": list(STAGES),
+        }
+
+    def check_frame(self, t: int) -> None:
+        if not 0 <= t < self.n_frames:
+            raise IndexError(f"frame {t} is outside 0..{self.n_frames - 1} of run {self.id!r}")
+
+    def particles_per_space(self, t: int) -> np.ndarray:
+        """(K,) particle counts per latent space at frame t."""
+        return np.bincount(self.arrays["particles_space"][t].astype(np.intp),
+                           minlength=self.n_spaces)
+
+    def frame(self, t: int, particles: bool = False) -> dict:
+        """Frame t (0-based): estimate, truth, error, particles per space, jumps, ESS, timings."""
+        self.check_frame(t)
+        a = self.arrays
+        weight = a["particles_weight"][t]
+        space = a["particles_space"][t].astype(np.intp)
+        weight_per_space = np.bincount(space, weights=weight, minlength=self.n_spaces)
+        jumps = a["jumps"][t]
+        src, dst = np.nonzero(jumps)
+        out = {
+            "run": self.id,
+            "frame": t,
+            "frame_number": int(a["frame_numbers"][t]),
+            "estimate": {
+                "markers": a["estimate_markers"][t].tolist(),
+                "pose": a["estimate_pose"][t].tolist(),
+                "ground": a["estimate_ground"][t].tolist(),
+                "heading": float(a["estimate_heading"][t]),
+            },
+            "truth": None if self.truth is None else {"markers": self.truth[t].tolist()},
+            "error_mm": None if self.error_mm is None else float(self.error_mm[t]),
+            "ess": float(a["ess"][t]),
+            "particles_per_space": self.particles_per_space(t).tolist(),
+            "weight_per_space": weight_per_space.tolist(),
+            "jumps": [{"from": int(i), "to": int(j), "count": int(jumps[i, j])}
+                      for i, j in zip(src, dst, strict=True)],
+            "stage_seconds": dict(zip(STAGES, a["stage_seconds"][t].tolist(), strict=True)),
+        }
+        if particles:
+            out["particles"] = {"space": space.tolist(), "z": a["particles_z"][t].tolist(),
+                                "weight": weight.tolist()}
+        return out
+
+
+def load_run(path: Path, run_id: str, data_dir: Path) -> RunData:
+    """Read and check a run file against the contract; RunFileError names what is wrong."""
+    arrays = read_npz(path, RunFileError)
+    if "header" not in arrays:
+        raise RunFileError("missing field 'header'", path)
+    try:
+        header = parse_header(arrays.pop("header"), "header", RunFileError)
+    except RunFileError as exc:
+        raise RunFileError(str(exc), path) from None
+    if header.get("format") != RUN_FORMAT or header.get("version") != RUN_VERSION:
+        raise RunFileError(f"field 'header': format {header.get('format')!r} version "
+                           f"{header.get('version')!r}, expected {RUN_FORMAT!r} version "
+                           f"{RUN_VERSION}", path)
+    for name in REQUIRED:
+        if name not in arrays:
+            raise RunFileError(f"missing field {name!r}", path)
+    n = arrays["estimate_markers"].shape[0]
+    for name in (*REQUIRED, "truth_markers", "error_mm"):
+        if name in arrays and arrays[name].shape[:1] != (n,):
+            raise RunFileError(f"field {name!r} has {arrays[name].shape[:1]} frames, "
+                               f"expected {n}", path)
+    if arrays["estimate_markers"].shape[1:] != (15, 3):
+        raise RunFileError("field 'estimate_markers' must have shape (T, 15, 3)", path)
+    return RunData(run_id, path, header, arrays, _referenced(header.get("bundle"), path, data_dir),
+                   _referenced(header.get("model"), path, data_dir))
+
+
+def _referenced(value: object, run_path: Path, data_dir: Path) -> Path | None:
+    """A bundle/model path named in a run header: absolute, or relative to the run file or the
+    data folder; None when absent or not found."""
+    if not isinstance(value, str) or not value:
+        return None
+    candidate = Path(value)
+    options = [candidate] if candidate.is_absolute() else [run_path.parent / candidate,
+                                                           data_dir / candidate]
+    for option in options:
+        if option.exists():
+            return option.resolve()
+    return None
+
+
+class VideoFrames:
+    """A bundle's video frames by index (never by time), decoded once and kept as JPEG."""
+
+    def __init__(self, bundle_dir: Path, quality: int = 90):
+        from gpdmgraph.vision.bundle import CaptureBundle
+
+        self.bundle = CaptureBundle.open(bundle_dir)
+        self.quality = quality
+        self._jpeg: list[bytes] = []
+        self._images: dict[int, np.ndarray] = {}
+        self._lock = threading.Lock()
+
+    @property
+    def n_frames(self) -> int:
+        return self.bundle.n_frames
+
+    def _decode_all(self) -> None:
+        params = [cv2.IMWRITE_JPEG_QUALITY, self.quality]
+        for t in range(self.bundle.n_frames):
+            ok, data = cv2.imencode(".jpg", self.bundle.frame(t), params)
+            if not ok:
+                raise BundleError(f"cannot encode frame {t}", self.bundle.path)
+            self._jpeg.append(data.tobytes())
+        self.bundle.close()
+
+    def jpeg(self, t: int) -> bytes:
+        """Frame t (0-based) as JPEG bytes."""
+        with self._lock:
+            if not self._jpeg:
+                self._decode_all()
+            if not 0 <= t < len(self._jpeg):
+                raise IndexError(f"frame {t} is outside 0..{len(self._jpeg) - 1}")
+            return self._jpeg[t]
+
+    def image(self, t: int) -> np.ndarray:
+        """Frame t as an RGB uint8 array (the last few are kept decoded)."""
+        data = self.jpeg(t)
+        with self._lock:
+            if t not in self._images:
+                if len(self._images) > 8:
+                    self._images.pop(next(iter(self._images)))
+                bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+                self._images[t] = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+            return self._images[t]
+
+
+class Registry:
+    """Runs, models and bundles found under the data folder (plus runs given by path)."""
+
+    def __init__(self, data_dir: Path, extra_runs: list[Path] | None = None):
+        self.data_dir = Path(data_dir).resolve()
+        self.extra_runs = [Path(p).resolve() for p in extra_runs or []]
+        self._runs: dict[str, RunData] = {}
+        self._videos: dict[Path, VideoFrames] = {}
+        self._lock = threading.RLock()
+
+    def _run_files(self) -> dict[str, Path]:
+        files = sorted(self.data_dir.rglob("*" + RUN_SUFFIX)) + self.extra_runs
+        out: dict[str, Path] = {}
+        for path in files:
+            if path.name.startswith("."):
+                continue
+            try:
+                rel = path.relative_to(self.data_dir).as_posix()
+            except ValueError:
+                rel = path.name
+            out.setdefault(rel[: -len(RUN_SUFFIX)].replace("/", "--"), path)
+        return out
+
+    def run_ids(self) -> list[str]:
+        return list(self._run_files())
+
+    def run(self, run_id: str) -> RunData:
+        """A run by id (KeyError when unknown); loaded once, reloaded when the file changes."""
+        with self._lock:
+            files = self._run_files()
+            if run_id not in files:
+                raise KeyError(f"unknown run {run_id!r}")
+            path = files[run_id]
+            cached = self._runs.get(run_id)
+            if cached is None or cached.path != path or _mtime(path) != cached.mtime:
+                cached = load_run(path, run_id, self.data_dir)
+                cached.mtime = _mtime(path)
+                self._runs[run_id] = cached
+            return cached
+
+    def runs(self) -> list[dict]:
+        """Summaries of every readable run, and the error of every unreadable one."""
+        out = []
+        for run_id in self.run_ids():
+            try:
+                out.append(self.run(run_id).summary())
+            except InputError as exc:
+                out.append({"id": run_id, "error": str(exc)})
+        return out
+
+    def models(self) -> list[dict]:
+        return [{"id": p.relative_to(self.data_dir).as_posix(), "bytes": p.stat().st_size}
+                for p in sorted(self.data_dir.rglob("*" + MODEL_SUFFIX))]
+
+    def bundles(self) -> list[dict]:
+        out = []
+        for camera in sorted(self.data_dir.rglob("camera.json")):
+            folder = camera.parent
+            if not (folder / "video.mp4").is_file():
+                continue
+            meta = {}
+            if (folder / "meta.json").is_file():
+                try:
+                    meta = json.loads((folder / "meta.json").read_text())
+                except (OSError, json.JSONDecodeError):
+                    meta = {}
+            out.append({"id": folder.relative_to(self.data_dir).as_posix(),
+                        "has_truth": (folder / "truth.npz").is_file(),
+                        "frames": meta.get("n_frames"), "source": meta.get("source")})
+        return out
+
+    def bundle_dir(self, bundle_id: str) -> Path:
+        """A bundle folder by id (its path relative to the data folder)."""
+        folder = inside(self.data_dir, bundle_id)
+        if not (folder / "camera.json").is_file() or not (folder / "video.mp4").is_file():
+            raise KeyError(f"unknown capture bundle {bundle_id!r}")
+        return folder
+
+    def video(self, bundle_dir: Path) -> VideoFrames:
+        with self._lock:
+            if bundle_dir not in self._videos:
+                self._videos[bundle_dir] = VideoFrames(bundle_dir)
+            return self._videos[bundle_dir]
+
+
+def _mtime(path: Path) -> float:
+    try:
+        return path.stat().st_mtime
+    except OSError:
+        return -1.0
