@@ -1,0 +1,57 @@
+"""``gpdmgraph track BUNDLE --model MODEL --method graph|gpdm|switching --out RUN``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from gpdmgraph.cli.output import add_json_flag, progress_callback
+from gpdmgraph.errors import InputError
+from gpdmgraph.track.filter import FilterSettings
+from gpdmgraph.track.session import METHODS, InitialPose, track_bundle, track_result
+from gpdmgraph.vision.bundle import CaptureBundle
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "track", help="track a capture bundle with the latent-space particle filter",
+        description="Track the person in a capture bundle with the particle filter of the "
+                    "paper's section 3.3 (likelihood, resampling, inter-transition, "
+                    "intra-transition, mapping) and write RUN.run.npz + RUN.run.json. "
+                    "'graph' and 'switching' take a graph model, 'gpdm' a single-GPDM model; "
+                    "'truth' (the sanity mode) replays the capture's true poses. The first "
+                    "frame's truth seeds the particles, or --init-pose for a capture without "
+                    "truth.")
+    parser.add_argument("bundle", metavar="BUNDLE", help="capture bundle folder")
+    parser.add_argument("--model", metavar="MODEL", help="a .gpdmgraph.npz model file")
+    parser.add_argument("--method", choices=METHODS, default="graph",
+                        help="dynamics (default graph)")
+    parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--annealing", type=int, default=1, metavar="L",
+                        help="annealing layers per frame (default 1: none)")
+    parser.add_argument("--init-pose", metavar="JSON",
+                        help='initial pose {"pose": [...], "ground": [x, z], "heading": rad}')
+    parser.add_argument("--out", metavar="RUN", required=True,
+                        help="run name: writes RUN.run.npz and RUN.run.json")
+    add_json_flag(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict:
+    if args.particles < 1 or args.annealing < 1:
+        raise InputError("--particles and --annealing must be at least 1")
+    settings = FilterSettings(particles=args.particles, annealing_layers=args.annealing)
+    initial = InitialPose.load(args.init_pose) if args.init_pose else None
+    with CaptureBundle.open(args.bundle) as bundle:
+        total = bundle.n_frames
+    update, close = progress_callback(total, f"track {args.method}")
+    try:
+        result = track_result(track_bundle(args.bundle, args.model, args.method, settings,
+                                           args.seed, args.out, initial, update))
+    finally:
+        close()
+    print(f"{result['frames']} frames in {result['seconds']:.1f} s: {result['fps']:.1f} "
+          "frames/s", file=sys.stderr)
+    return result
+

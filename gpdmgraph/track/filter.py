@@ -1,0 +1,431 @@
+"""The latent-space particle filter of the paper's section 3.3, over any ``DynamicsModel``.
+
+A particle is a latent space k, a latent point z in it, and a global root (position on the
+ground (x, z) mm, heading rad). Each frame runs the paper's five steps:
+
+1. **likelihood**: weight the pose particles by the edge + silhouette likelihood of the frame
+   (optionally through annealing layers, Deutscher and Reid); the frame's estimate is recorded
+   here: the weighted mean of the particles' markers, and the best particle's pose and root;
+2. **resampling**: systematic resampling of the weighted particles;
+3. **inter_transition**: the model's jumps between spaces given the particles' poses;
+4. **intra_transition**: each space's latent dynamics; the root moves by the pose's decoded
+   velocity terms (forward, sideways mm/s, heading rate rad/s) plus Gaussian diffusion;
+5. **mapping**: decode the latent particles to pose particles and their 15 markers.
+
+The five steps can be run one at a time (``step_stage``, the app's step-through mode), a frame
+at a time (``step``) or to the end (``run``, giving a :class:`~gpdmgraph.track.run.TrackingRun`).
+Weights live in log space; every random draw comes from the generator the caller passes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+
+from gpdmgraph.errors import BundleError
+from gpdmgraph.graph.dynamics import DynamicsModel
+from gpdmgraph.motion.features import FeatureSpec, RootStart
+from gpdmgraph.track.resample import (
+    effective_sample_size,
+    normalise_log_weights,
+    systematic_resample,
+)
+from gpdmgraph.vision.body import BodyModel
+from gpdmgraph.vision.bundle import CaptureBundle, Truth
+from gpdmgraph.vision.camera import Camera
+from gpdmgraph.vision.likelihood import LikelihoodSettings, log_likelihood
+from gpdmgraph.vision.observe import Observation, ObserveSettings
+
+STAGES = ("likelihood", "resampling", "inter_transition", "intra_transition", "mapping")
+"""The five steps of a frame, in order."""
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """Everything that shapes a tracking run; saved in the run file."""
+
+    particles: int = 1000
+    """P, the number of particles (the same for every method)."""
+    ground_noise_mm: float = 8.0
+    """Standard deviation (mm) of the per-frame Gaussian diffusion of each particle's ground
+    position (x and z), on top of the move by the decoded velocity."""
+    heading_noise_rad: float = 0.01
+    """Standard deviation (rad) of the per-frame diffusion of each particle's heading."""
+    init_ground_noise_mm: float = 15.0
+    """Standard deviation (mm) of the initial particles' ground positions around the start."""
+    init_heading_noise_rad: float = 0.03
+    """Standard deviation (rad) of the initial particles' headings around the start."""
+    likelihood_scale: float = 1.0
+    """Multiplies the log-likelihood (an inverse temperature: below 1 flattens the weights)."""
+    annealing_layers: int = 1
+    """Likelihood layers per frame (1 = plain filter). With L > 1 the first L - 1 layers weight
+    by the likelihood raised to ``annealing_rate ** (L - 1 - l)``, resample, and jitter."""
+    annealing_rate: float = 0.5
+    """Exponent base of the annealing schedule (0 < rate < 1)."""
+    annealing_latent_noise: float = 0.02
+    """Standard deviation of the latent jitter between annealing layers (latent units)."""
+    annealing_ground_noise_mm: float = 5.0
+    """Standard deviation (mm) of the ground jitter between annealing layers."""
+    likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
+    """Weights and sample counts of the edge + silhouette likelihood."""
+    observe: ObserveSettings = field(default_factory=ObserveSettings)
+    """Background subtraction and edge extraction of each frame."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (nested settings as dicts)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> FilterSettings:
+        """The inverse of :meth:`to_dict`; unknown keys are ignored, missing ones default."""
+        own = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in own}
+        for key, kind in (("likelihood", LikelihoodSettings), ("observe", ObserveSettings)):
+            if isinstance(values.get(key), dict):
+                known = {f.name for f in fields(kind)}
+                values[key] = kind(**{k: v for k, v in values[key].items() if k in known})
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class ParticleState:
+    """A copy of every particle after a stage (what the step-through display draws).
+
+    Attributes:
+        space: (P,) int latent space of each particle.
+        z: (P, d) latent points.
+        ground: (P, 2) root position on the ground (x, z) mm.
+        heading: (P,) heading rad.
+        poses: (P, D) pose vectors (decoded from z at the last mapping).
+        markers: (P, 15, 3) mm markers of the poses.
+        weights: (P,) normalised weights (uniform after resampling).
+    """
+
+    space: np.ndarray
+    z: np.ndarray
+    ground: np.ndarray
+    heading: np.ndarray
+    poses: np.ndarray
+    markers: np.ndarray
+    weights: np.ndarray
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    """What one frame produced, as the run file stores it.
+
+    The particles are the weighted set of the likelihood stage (before resampling).
+    """
+
+    frame: int
+    space: np.ndarray
+    z: np.ndarray
+    weights: np.ndarray
+    estimate_markers: np.ndarray
+    estimate_pose: np.ndarray
+    estimate_ground: np.ndarray
+    estimate_heading: float
+    ess: float
+    jumps: np.ndarray
+    stage_seconds: np.ndarray
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """The outcome of :meth:`ParticleFilter.step_stage`: which stage of which frame ran."""
+
+    frame: int
+    stage: str
+    state: ParticleState
+    seconds: float
+    record: FrameRecord | None = None
+    """The frame's record, set when this stage completed the frame (after ``mapping``)."""
+
+
+class ParticleFilter:
+    """The latent-space particle filter over one capture.
+
+    ``observations`` is an opened :class:`CaptureBundle` (frames read one by one) or a sequence
+    of :class:`Observation`. ``truth_markers`` (T, 15, 3), ``truth_poses`` (T, D) and
+    ``truth_root`` are taken from the bundle's truth when it has one. ``body`` defaults to the
+    cones scaled to the initial pose's skeleton.
+    """
+
+    def __init__(self, model: DynamicsModel, observations: CaptureBundle | Sequence[Observation],
+                 camera: Camera, body: BodyModel | None = None,
+                 settings: FilterSettings = FilterSettings(),
+                 rng: np.random.Generator | None = None,
+                 truth_markers: np.ndarray | None = None,
+                 truth_poses: np.ndarray | None = None) -> None:
+        if not isinstance(model, DynamicsModel):
+            raise TypeError("model does not implement the DynamicsModel protocol")
+        if settings.particles < 1 or settings.annealing_layers < 1:
+            raise ValueError("particles and annealing_layers must be at least 1")
+        self.model = model
+        self.spec = model.spec
+        self.observations = observations
+        self.camera = camera
+        self.body = body
+        self.settings = settings
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        truth = observations.truth if isinstance(observations, CaptureBundle) else None
+        if truth is not None:
+            truth_markers = truth.markers if truth_markers is None else truth_markers
+            if truth_poses is None:
+                truth_poses = true_poses(truth, model.spec)
+        self.truth_markers = None if truth_markers is None else np.asarray(truth_markers, float)
+        self.truth_poses = None if truth_poses is None else np.asarray(truth_poses, float)
+        self.n_frames = len(observations)
+        self.records: list[FrameRecord] = []
+        self.frame = 0
+        self.stage = 0
+        self._state: dict[str, np.ndarray] | None = None
+        self._pending: dict[str, Any] = {}
+
+    # ---- initialisation -------------------------------------------------------------------
+    def init(self, pose: np.ndarray | None = None, root: RootStart | None = None) -> ParticleState:
+        """Seed the particles from a first-frame pose (D,) by the model's Eqs. 11-14.
+
+        Without ``pose`` the first frame's true pose vector is used; without ``root`` the
+        ground position and heading come from fitting the pose's markers to the first frame's
+        true markers (a rotation about the vertical and a shift on the ground).
+        """
+        s = self.settings
+        if pose is None:
+            pose = self._truth_pose()
+        pose = np.asarray(pose, dtype=float).reshape(-1)
+        if pose.shape != (self.spec.dim,):
+            raise BundleError(f"initial pose has {pose.size} values, the model's poses "
+                              f"{self.spec.dim}")
+        if root is None:
+            root = self._truth_root(pose)
+        if self.body is None:
+            marks = self.spec.markers(pose[None], np.zeros((1, 2)), np.zeros(1))
+            self.body = BodyModel.from_markers(marks)
+        n = s.particles
+        space, z = self.model.initial_particles(pose, n, self.rng)
+        ground = np.array([root.x, root.z]) + self.rng.normal(0.0, s.init_ground_noise_mm, (n, 2))
+        heading = root.heading + self.rng.normal(0.0, s.init_heading_noise_rad, n)
+        self._state = {"space": np.asarray(space, dtype=np.int64),
+                       "z": np.asarray(z, dtype=float), "ground": ground, "heading": heading,
+                       "weights": np.full(n, 1.0 / n)}
+        self._map()
+        self.records = []
+        self.frame = 0
+        self.stage = 0
+        self._pending = {"seconds": np.zeros(len(STAGES))}
+        return self.state
+
+    def _truth_pose(self) -> np.ndarray:
+        if self.truth_poses is None:
+            raise BundleError("the capture has no true pose vectors ('poses' in truth.npz); "
+                              "give an initial pose")
+        if self.truth_poses.shape[-1] != self.spec.dim:
+            raise BundleError(f"the capture's true poses have {self.truth_poses.shape[-1]} "
+                              f"values, the model's {self.spec.dim}; give an initial pose")
+        return self.truth_poses[0]
+
+    def _truth_root(self, pose: np.ndarray) -> RootStart:
+        if self.truth_markers is None:
+            raise BundleError("the capture has no truth; give the initial root (ground, heading)")
+        return fit_root(self.spec.markers(pose[None], np.zeros((1, 2)), np.zeros(1))[0],
+                        self.truth_markers[0])
+
+    @property
+    def state(self) -> ParticleState:
+        """A copy of the particles as they are now."""
+        if self._state is None:
+            raise RuntimeError("call init() before stepping the filter")
+        st = self._state
+        return ParticleState(st["space"].copy(), st["z"].copy(), st["ground"].copy(),
+                             st["heading"].copy(), st["poses"].copy(), st["markers"].copy(),
+                             st["weights"].copy())
+
+    @property
+    def done(self) -> bool:
+        """True when every frame has been tracked."""
+        return self.frame >= self.n_frames
+
+    # ---- stepping -------------------------------------------------------------------------
+    def step_stage(self) -> StageResult:
+        """Run the next of the five stages of the current frame."""
+        if self._state is None:
+            self.init()
+        if self.done:
+            raise RuntimeError(f"all {self.n_frames} frames are tracked")
+        name = STAGES[self.stage]
+        start = time.perf_counter()
+        getattr(self, "_" + name)()
+        seconds = time.perf_counter() - start
+        self._pending["seconds"][self.stage] = seconds
+        frame, record = self.frame, None
+        self.stage += 1
+        if self.stage == len(STAGES):
+            record = self._finish_frame()
+        return StageResult(frame, name, self.state, seconds, record)
+
+    def step(self) -> FrameRecord:
+        """Run the rest of the current frame (all five stages from the start of a frame)."""
+        while True:
+            result = self.step_stage()
+            if result.record is not None:
+                return result.record
+
+    def run(self, progress: Callable[[int], None] | None = None, **header: Any):
+        """Track every remaining frame and return the :class:`TrackingRun`.
+
+        ``header`` (method, seed, bundle, model_path, frame_numbers) goes into the run file.
+        ``progress(n_done)`` is called after each frame.
+        """
+        from gpdmgraph.track.run import TrackingRun
+
+        if self._state is None:
+            self.init()
+        truth = self.observations.truth if isinstance(self.observations, CaptureBundle) else None
+        if truth is not None:
+            header.setdefault("frame_numbers", truth.frames)
+        start = time.perf_counter()
+        while not self.done:
+            self.step()
+            if progress is not None:
+                progress(self.frame)
+        return TrackingRun.from_records(self.records, self.settings, self.model,
+                                        seconds=time.perf_counter() - start,
+                                        truth_markers=self.truth_markers, **header)
+
+    def _finish_frame(self) -> FrameRecord:
+        p = self._pending
+        record = FrameRecord(frame=self.frame, space=p["space"], z=p["z"], weights=p["weights"],
+                             estimate_markers=p["markers"], estimate_pose=p["pose"],
+                             estimate_ground=p["ground"], estimate_heading=p["heading"],
+                             ess=p["ess"], jumps=p["jumps"], stage_seconds=p["seconds"].copy())
+        self.records.append(record)
+        self.frame += 1
+        self.stage = 0
+        self._pending = {"seconds": np.zeros(len(STAGES))}
+        return record
+
+    # ---- the five stages ------------------------------------------------------------------
+    def _observation(self) -> Observation:
+        if isinstance(self.observations, CaptureBundle):
+            return self.observations.observation(self.frame, self.settings.observe)
+        return self.observations[self.frame]
+
+    def _log_likelihood(self, observation: Observation) -> np.ndarray:
+        ll = log_likelihood(self._state["markers"], observation, self.camera, self.body,
+                            self.settings.likelihood)
+        return self.settings.likelihood_scale * ll
+
+    def _likelihood(self) -> None:
+        s, st = self.settings, self._state
+        observation = self._observation()
+        for layer in range(s.annealing_layers - 1):
+            beta = s.annealing_rate ** (s.annealing_layers - 1 - layer)
+            weights = normalise_log_weights(np.log(st["weights"])
+                                            + beta * self._log_likelihood(observation))
+            self._select(systematic_resample(weights, self.rng))
+            self._jitter()
+        log_w = np.log(np.maximum(st["weights"], 1e-300)) + self._log_likelihood(observation)
+        weights = normalise_log_weights(log_w)
+        st["weights"] = weights
+        best = int(np.argmax(weights))
+        p = self._pending
+        p["space"] = st["space"].copy()
+        p["z"] = st["z"].copy()
+        p["weights"] = weights.copy()
+        p["markers"] = np.einsum("p,pmc->mc", weights, st["markers"])
+        p["pose"] = st["poses"][best].copy()
+        p["ground"] = st["ground"][best].copy()
+        p["heading"] = float(st["heading"][best])
+        p["ess"] = effective_sample_size(weights)
+
+    def _jitter(self) -> None:
+        """Perturb latent points and roots between annealing layers, then re-map."""
+        s, st = self.settings, self._state
+        st["z"] = st["z"] + self.rng.normal(0.0, s.annealing_latent_noise, st["z"].shape)
+        st["ground"] = st["ground"] + self.rng.normal(0.0, s.annealing_ground_noise_mm,
+                                                      st["ground"].shape)
+        self._map()
+
+    def _select(self, index: np.ndarray) -> None:
+        st = self._state
+        for key in ("space", "z", "ground", "heading", "poses", "markers"):
+            st[key] = st[key][index]
+        st["weights"] = np.full(len(index), 1.0 / len(index))
+
+    def _resampling(self) -> None:
+        self._select(systematic_resample(self._state["weights"], self.rng))
+
+    def _inter_transition(self) -> None:
+        st = self._state
+        space, z, jumps = self.model.inter_transition(st["space"], st["z"], st["poses"], self.rng)
+        st["space"] = np.asarray(space, dtype=np.int64)
+        st["z"] = np.asarray(z, dtype=float)
+        self._pending["jumps"] = np.asarray(jumps, dtype=np.int64)
+
+    def _intra_transition(self) -> None:
+        s, st = self.settings, self._state
+        st["z"] = np.asarray(self.model.intra_transition(st["space"], st["z"], self.rng), float)
+        st["ground"], st["heading"] = move_roots(st["poses"], st["ground"], st["heading"],
+                                                 self.spec.fps)
+        n = len(st["heading"])
+        st["ground"] = st["ground"] + self.rng.normal(0.0, s.ground_noise_mm, (n, 2))
+        st["heading"] = st["heading"] + self.rng.normal(0.0, s.heading_noise_rad, n)
+
+    def _mapping(self) -> None:
+        self._map()
+
+    def _map(self) -> None:
+        st = self._state
+        st["poses"] = np.asarray(self.model.decode(st["space"], st["z"]), dtype=float)
+        st["markers"] = self.spec.markers(st["poses"], st["ground"], st["heading"])
+
+
+def move_roots(poses: np.ndarray, ground: np.ndarray, heading: np.ndarray, fps: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """One frame of root motion by the pose vectors' velocity terms (as ``integrate_root``)."""
+    forward, sideways, rate = poses[:, -3], poses[:, -2], poses[:, -1]
+    c, s = np.cos(heading), np.sin(heading)
+    step = np.stack([c * sideways + s * forward, -s * sideways + c * forward], axis=1) / fps
+    return ground + step, heading + rate / fps
+
+
+def fit_root(model_markers: np.ndarray, true_markers: np.ndarray) -> RootStart:
+    """The root (ground x, z and heading) that best puts markers (15, 3) of a pose decoded at
+    the origin with heading 0 onto true markers (15, 3): least squares on the ground plane."""
+    a = np.asarray(model_markers, dtype=float)[:, [0, 2]]
+    b = np.asarray(true_markers, dtype=float)[:, [0, 2]]
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    a0, b0 = a - ca, b - cb
+    # Ry(h) maps (x, z) to (c x + s z, -s x + c z); maximise sum b . Ry(h) a.
+    cos_term = np.sum(a0 * b0)
+    sin_term = np.sum(a0[:, 1] * b0[:, 0] - a0[:, 0] * b0[:, 1])
+    h = float(np.arctan2(sin_term, cos_term))
+    c, s = np.cos(h), np.sin(h)
+    rotated = np.array([c * ca[0] + s * ca[1], -s * ca[0] + c * ca[1]])
+    shift = cb - rotated
+    return RootStart(x=float(shift[0]), z=float(shift[1]), heading=h)
+
+
+def true_poses(truth: Truth, spec: FeatureSpec) -> np.ndarray | None:
+    """The capture's true pose vectors in ``spec``'s layout, or None when truth has none.
+
+    ``gpdmgraph render`` stores the poses with the feature spec of the rendered motion itself;
+    when that keeps other components than the model's, the poses are decoded and re-encoded.
+    """
+    poses = truth.extra.get("poses")
+    if poses is None:
+        return None
+    if "features_keep" not in truth.extra:
+        return poses if poses.shape[-1] == spec.dim else None
+    own = FeatureSpec.from_arrays(truth.extra)
+    if own.skeleton.names != spec.skeleton.names:
+        return None
+    if np.array_equal(own.keep, spec.keep):
+        return poses
+    motion = own.decode(poses, RootStart(0.0, 0.0, 0.0))
+    return spec.encode(replace(motion, fps=spec.fps))

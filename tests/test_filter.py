@@ -1,0 +1,154 @@
+"""The latent-space particle filter: resampling, the five stages, the sanity mode, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gpdmgraph import datasets
+from gpdmgraph.errors import BundleError
+from gpdmgraph.motion.features import FeatureSpec, RootStart
+from gpdmgraph.track.capture import render_motion
+from gpdmgraph.track.filter import (
+    STAGES,
+    FilterSettings,
+    ParticleFilter,
+    fit_root,
+    move_roots,
+)
+from gpdmgraph.track.resample import (
+    effective_sample_size,
+    normalise_log_weights,
+    systematic_resample,
+)
+from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.vision.bundle import CaptureBundle
+
+FRAMES = 24
+STILL = FilterSettings(particles=200, ground_noise_mm=0.0, heading_noise_rad=0.0,
+                       init_ground_noise_mm=0.0, init_heading_noise_rad=0.0)
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    """(bundle path, motion, spec, observations) of the first 24 walking test frames."""
+    motion = datasets.protocol("walking").test_motion().select(1, FRAMES)
+    spec = FeatureSpec.fit([motion])
+    path = render_motion(motion, tmp_path_factory.mktemp("walk") / "bundle", seed=3, spec=spec)
+    with CaptureBundle.open(path) as bundle:
+        observations = [bundle.observation(i) for i in range(FRAMES)]
+        camera, truth = bundle.camera, bundle.truth
+    return path, motion, spec, observations, camera, truth
+
+
+def replay_filter(capture, settings=FilterSettings(particles=200), seed=0) -> ParticleFilter:
+    _, motion, spec, observations, camera, truth = capture
+    poses = spec.encode(motion)
+    return ParticleFilter(TruthReplay(spec, poses), observations, camera, settings=settings,
+                          rng=np.random.default_rng(seed), truth_markers=truth.markers,
+                          truth_poses=poses)
+
+
+def test_systematic_resampling_copies_each_particle_floor_or_ceil_of_p_w():
+    rng = np.random.default_rng(1)
+    weights = normalise_log_weights(rng.normal(0, 2, 500))
+    index = systematic_resample(weights, rng)
+    counts = np.bincount(index, minlength=500)
+    assert counts.sum() == 500
+    assert np.all(counts >= np.floor(500 * weights) - 1e-9)
+    assert np.all(counts <= np.ceil(500 * weights) + 1e-9)
+
+
+def test_log_weights_normalise_without_overflow_and_ess():
+    w = normalise_log_weights(np.array([-1e4, -1e4 + np.log(3.0), -np.inf]))
+    np.testing.assert_allclose(w, [0.25, 0.75, 0.0])
+    assert effective_sample_size(np.full(8, 1 / 8)) == pytest.approx(8.0)
+    assert effective_sample_size(np.array([1.0, 0, 0])) == pytest.approx(1.0)
+
+
+def test_root_fit_and_root_motion_agree_with_the_feature_spec(capture):
+    _, motion, spec, _, _, truth = capture
+    X = spec.encode(motion)
+    start = spec.root_start(motion)
+    fitted = fit_root(spec.markers(X[:1], np.zeros((1, 2)), np.zeros(1))[0], truth.markers[0])
+    assert (fitted.x, fitted.z, fitted.heading) == pytest.approx((start.x, start.z,
+                                                                  start.heading), abs=1e-6)
+    ground, heading = spec.integrate_root(X, start)
+    g, h = move_roots(X[:-1], ground[:-1], heading[:-1], spec.fps)
+    np.testing.assert_allclose(g, ground[1:], atol=1e-9)
+    np.testing.assert_allclose(h, heading[1:], atol=1e-12)
+
+
+def test_sanity_mode_without_diffusion_tracks_with_near_zero_error(capture):
+    run = replay_filter(capture, STILL).run(method="truth")
+    assert run.n_frames == FRAMES
+    assert run["error_mm"].max() < 1e-3
+    assert run["ess"].min() == pytest.approx(200.0, rel=1e-6)
+
+
+def test_sanity_mode_with_diffusion_stays_on_the_person(capture):
+    run = replay_filter(capture).run(method="truth")
+    assert run["error_mm"].mean() < 40.0
+    assert np.all(run["ess"] > 5)
+
+
+def test_stages_run_one_at_a_time_in_order(capture):
+    pf = replay_filter(capture)
+    pf.init()
+    results = [pf.step_stage() for _ in range(2 * len(STAGES))]
+    assert [r.stage for r in results] == list(STAGES) * 2
+    assert [r.frame for r in results] == [0] * 5 + [1] * 5
+    assert results[4].record is not None and results[3].record is None
+    after_likelihood, after_resampling = results[0].state, results[1].state
+    assert after_likelihood.weights.std() > 0
+    np.testing.assert_allclose(after_resampling.weights, 1 / 200)
+    # intra-transition advanced every replayed frame index by one
+    np.testing.assert_array_equal(results[3].state.z, results[2].state.z + 1)
+    assert len(pf.records) == 2 and pf.records[0].stage_seconds.shape == (5,)
+
+
+def test_same_seed_gives_an_identical_run_and_another_seed_does_not(capture):
+    a = replay_filter(capture, seed=7).run()
+    b = replay_filter(capture, seed=7).run()
+    c = replay_filter(capture, seed=8).run()
+    for key in ("estimate_markers", "particles_weight", "particles_z"):
+        np.testing.assert_array_equal(a[key], b[key])
+    assert not np.array_equal(a["estimate_markers"], c["estimate_markers"])
+
+
+def test_annealing_layers_run_and_keep_the_person(capture):
+    plain = replay_filter(capture).run()
+    annealed = replay_filter(capture, FilterSettings(particles=200, annealing_layers=3)).run()
+    assert not np.array_equal(annealed["estimate_markers"], plain["estimate_markers"])
+    assert annealed["error_mm"].mean() < 100.0
+
+
+def test_a_capture_without_truth_tracks_from_a_given_pose(capture):
+    _, motion, spec, observations, camera, _ = capture
+    poses = spec.encode(motion)
+    pf = ParticleFilter(TruthReplay(spec, poses), observations, camera, settings=STILL,
+                        rng=np.random.default_rng(0))
+    with pytest.raises(BundleError, match="initial pose"):
+        pf.init()
+    pf.init(poses[0], spec.root_start(motion))
+    run = pf.run()
+    assert not run.has_truth and "error_mm" not in run.summary()
+    true = spec.markers(poses, *spec.integrate_root(poses, spec.root_start(motion)))
+    assert np.abs(run["estimate_markers"] - true).max() < 0.05
+
+
+def test_bundle_input_reads_truth_and_frames(capture):
+    path, motion, spec, _, _, _ = capture
+    with CaptureBundle.open(path) as bundle:
+        model = TruthReplay(spec, bundle.truth.extra["poses"])
+        run = ParticleFilter(model, bundle, bundle.camera, settings=STILL,
+                             rng=np.random.default_rng(0)).run()
+    np.testing.assert_array_equal(run["frame_numbers"], motion.frame_numbers)
+    assert run["error_mm"].max() < 1e-3
+
+
+def test_a_root_given_by_the_user_is_used(capture):
+    pf = replay_filter(capture, STILL)
+    pf.init(root=RootStart(1000.0, -500.0, 0.5))
+    assert np.allclose(pf.state.ground, [1000.0, -500.0])
+    assert np.allclose(pf.state.heading, 0.5)
