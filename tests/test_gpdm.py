@@ -214,3 +214,8 @@ def test_bad_input_gives_clear_errors():
         GPDM().fit(line)
     with pytest.raises(FitError, match="D = 4"):
         GPDM().fit([noisy, noisy[:, :4]])
+
+
+def test_pose_mean_equals_predict_pose_mean(lds_fit):
+    Z = lds_fit.Z_[:40] + 0.05
+    assert np.allclose(lds_fit.pose_mean(Z), lds_fit.predict_pose(Z)[0], atol=1e-12)

@@ -304,6 +304,14 @@ class GPDM:
         var -= _quad_form(Ks, self._Ky_inv)
         return mean, np.maximum(var, np.exp(-self.log_beta_[1]))
 
+    def pose_mean(self, Z: np.ndarray) -> np.ndarray:
+        """Pose mean (P,D) only, for latent Z (P,d): the particle filter's mapping step.
+
+        Skips the O(P N^2) variance of :meth:`predict_pose`, which decoding does not need.
+        """
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        return kernels.rbf_white(Z, self.log_beta_, self.Z_) @ self._pose_alpha + self.mean_
+
     def mean_prediction(self, z1: np.ndarray, T: int) -> np.ndarray:
         """Eq. 10: the mean prediction sequence (T,d), simulating the mean dynamics from z1."""
         out = np.empty((int(T), self.latent_dim))
