@@ -1,13 +1,18 @@
-"""``gpdmgraph train MOCAP... --method gpdm|graph --out MODEL``: learn a model from mocap.
+"""``gpdmgraph train MOCAP... --method graph|gpdm --out MODEL``: learn and save a model file.
 
-Each mocap file is its own training sequence (``--frames`` applies to each). A method is one
-function in ``METHODS`` taking the motions, their feature spec and the arguments and returning
-the model's arrays plus its result entries; this module writes the file and prints the result.
+Each mocap file is its own training sequence (``--frames`` applies to each); the feature spec is
+fitted on all of them. A method is one function in ``METHODS`` taking the training pose
+sequences, the spec and the arguments and returning the model; this module writes the model file
+(``gpdmgraph.graph.io``, the same format for both methods) and prints the result.
+
+* ``graph``: Table 1 segmentation into GPDMs plus short-term PCA inter-transition candidates;
+* ``gpdm``: one GPDM on all the training data (K = 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Callable
 
@@ -15,88 +20,124 @@ import numpy as np
 
 from gpdmgraph.cli.common import add_mocap_options, load_mocap
 from gpdmgraph.cli.output import add_json_flag, progress_callback
+from gpdmgraph.errors import InputError
 from gpdmgraph.gp import GPDM
-from gpdmgraph.gp.io import header_array, write_npz
-from gpdmgraph.motion import Motion
+from gpdmgraph.graph.candidates import CandidateSettings
+from gpdmgraph.graph.io import SUFFIX, save_model
+from gpdmgraph.graph.model import GPDMGraph, Model, learn_graph, learn_single
+from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 
-MODEL_FORMAT = "gpdmgraph.model"
-MODEL_VERSION = 1
-
-Method = Callable[[list[Motion], FeatureSpec, argparse.Namespace],
-                  tuple[dict[str, np.ndarray], dict]]
+Method = Callable[[list[np.ndarray], FeatureSpec, argparse.Namespace], tuple[Model, dict]]
+"""(training sequences, spec, arguments) -> (model, extra result entries)."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    seg, cand = SegmentSettings(), CandidateSettings()
     parser = subparsers.add_parser(
-        "train", help="learn a GPDM (or a GPDM graph) from motion capture",
+        "train", help="learn a GPDM graph (or one GPDM) from motion capture",
         description="Learn a model from one or more mocap files (each its own training "
-                    "sequence) and write it to an npz model file.")
+                    "sequence; bundled short names such as 07_01 work too) and write a "
+                    f"{SUFFIX} model file. --method graph: Table 1 segmentation into GPDMs "
+                    "plus short-term PCA inter-transition candidates; --method gpdm: one GPDM "
+                    "on all the training data.")
     parser.add_argument("mocap", metavar="MOCAP", nargs="+",
                         help=".amc or .bvh files, or bundled names (e.g. 07_01 07_02)")
     add_mocap_options(parser, fps_default=60.0)
     parser.add_argument("--method", choices=sorted(METHODS), required=True,
-                        help="gpdm: one GPDM on all the training data")
+                        help="graph: the GPDM graph; gpdm: one GPDM on all the training data")
     parser.add_argument("--latent-dim", type=int, default=3, help="latent dimension d")
     parser.add_argument("--balanced", action="store_true", help="balanced GPDM (lambda = D/d)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the fit")
-    parser.add_argument("--out", required=True, metavar="MODEL", help="model file to write (.npz)")
+    parser.add_argument("--clip", type=int, default=seg.clip,
+                        help=f"graph: frames per segmentation clip (default {seg.clip})")
+    parser.add_argument("--threshold", type=float, default=seg.threshold,
+                        help="graph: Eq. 9 reconstruction-error threshold of the segmentation "
+                             f"(default {seg.threshold:g}; see gpdmgraph.graph.segment)")
+    parser.add_argument("--window", type=int, default=cand.window,
+                        help=f"graph: short-term PCA window in frames (default {cand.window})")
+    parser.add_argument("--min-separation", type=int, default=cand.min_separation,
+                        help="graph: frames each side a candidate peak/valley must dominate "
+                             f"(default {cand.min_separation})")
+    parser.add_argument("--iterations", type=int, default=None,
+                        help=f"L-BFGS iterations per round (default {seg.max_iter} per segment "
+                             "for graph, 100 for gpdm)")
+    parser.add_argument("--out", required=True, metavar="MODEL",
+                        help=f"model file to write (conventionally *{SUFFIX})")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 
 
-def marker_error_mm(spec: FeatureSpec, motions: list[Motion], truth: list[np.ndarray],
-                    estimate: np.ndarray) -> float:
-    """Mean 15-marker error (mm) of stacked estimated pose vectors, each sequence decoded on
-    its own true global root."""
-    errors, start = [], 0
-    for motion, X in zip(motions, truth, strict=True):
-        ground, heading = spec.integrate_root(X, spec.root_start(motion))
-        est = estimate[start:start + len(X)]
-        diff = spec.markers(X, ground, heading) - spec.markers(est, ground, heading)
-        errors.append(np.linalg.norm(diff, axis=2).mean(axis=1))
-        start += len(X)
-    return float(np.concatenate(errors).mean())
-
-
-def train_gpdm(motions: list[Motion], spec: FeatureSpec,
-               args: argparse.Namespace) -> tuple[dict[str, np.ndarray], dict]:
-    """One GPDM on all the sequences."""
-    seqs = [spec.encode(m) for m in motions]
-    model = GPDM(latent_dim=args.latent_dim, balanced=args.balanced, seed=args.seed)
-    update, close = progress_callback(model.max_iter * model.n_rounds, "GPDM fit")
-    model.callback = lambda done, _total: update(done)
+def train_graph(seqs: list[np.ndarray], spec: FeatureSpec,
+                args: argparse.Namespace) -> tuple[Model, dict]:
+    """The GPDM graph: segmentation, one GPDM per segment, candidates."""
+    seg = SegmentSettings(clip=args.clip, threshold=args.threshold, latent_dim=args.latent_dim,
+                          balanced=args.balanced, seed=args.seed,
+                          max_iter=args.iterations or SegmentSettings.max_iter)
+    update, close = progress_callback(sum(len(s) for s in seqs), "segment")
     try:
-        model.fit(seqs)
+        graph = learn_graph(spec, seqs, seg, CandidateSettings(args.window, args.min_separation),
+                            callback=lambda done, _total: update(done))
     finally:
         close()
-    model.callback = None
-    bounds = np.cumsum([0] + [len(s) for s in seqs])
-    segments = np.stack([np.arange(len(seqs)), bounds[:-1], bounds[1:]], axis=1)
-    arrays = {**model.to_arrays("gpdm0_"), "segments": segments.astype(np.int64)}
-    result = {
-        "segments": len(seqs),
-        "candidates": 0,
-        "objective": round(model.objective_, 3),
-        "iterations": model.n_iter_,
-        "fit_seconds": round(model.fit_seconds_, 3),
-        "reconstruction_error_mm": round(marker_error_mm(spec, motions, seqs,
-                                                         model.reconstruct()), 3),
-    }
-    return arrays, result
+    return graph, {}
 
 
-METHODS: dict[str, Method] = {"gpdm": train_gpdm}
+def train_gpdm(seqs: list[np.ndarray], spec: FeatureSpec,
+               args: argparse.Namespace) -> tuple[Model, dict]:
+    """One GPDM on all the sequences."""
+    gpdm = GPDM(latent_dim=args.latent_dim, balanced=args.balanced, seed=args.seed,
+                max_iter=args.iterations or 100)
+    update, close = progress_callback(gpdm.max_iter * gpdm.n_rounds, "GPDM fit")
+    gpdm.callback = lambda done, _total: update(done)
+    try:
+        model = learn_single(spec, seqs, gpdm)
+    finally:
+        close()
+    gpdm.callback = None
+    return model, {"objective": round(gpdm.objective_, 3), "iterations": gpdm.n_iter_,
+                   "fit_seconds": round(gpdm.fit_seconds_, 3)}
+
+
+METHODS: dict[str, Method] = {"gpdm": train_gpdm, "graph": train_graph}
 """--method name -> training function."""
 
 
 def run(args: argparse.Namespace) -> dict:
-    start = time.perf_counter()
+    if args.clip < 2 or args.window < 3 or args.min_separation < 1 or args.threshold <= 0:
+        raise InputError("--clip must be >= 2, --window >= 3, --min-separation >= 1 and "
+                         "--threshold > 0")
+    if (args.iterations is not None and args.iterations < 1) or args.latent_dim < 1:
+        raise InputError("--iterations and --latent-dim must be at least 1")
     motions = [load_mocap(m, args) for m in args.mocap]
     spec = FeatureSpec.fit(motions)
-    arrays, result = METHODS[args.method](motions, spec, args)
-    header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "method": args.method,
-              "sources": [m.source for m in motions], "fps": motions[0].fps}
-    write_npz(args.out, {"header": header_array(header), **spec.to_arrays(), **arrays})
-    return {"method": args.method, "frames": sum(m.n_frames for m in motions), **result,
-            "seconds": round(time.perf_counter() - start, 3), "model": str(args.out)}
+    seqs = [spec.encode(m) for m in motions]
+    start = time.perf_counter()
+    model, extra = METHODS[args.method](seqs, spec, args)
+    seconds = time.perf_counter() - start
+    error = float(np.mean(model.reconstruction_errors()))
+    error_mm = float(np.mean(model.reconstruction_error_mm()))
+    frames = sum(len(s) for s in seqs)
+    info = {"sources": [m.source for m in motions], "fps": spec.fps, "frames": frames,
+            "seconds": seconds, "reconstruction_error": error,
+            "reconstruction_error_mm": error_mm}
+    path = save_model(model, args.out, info)
+    result = {**summary(model), **extra, "frames": frames, "seconds": round(seconds, 3),
+              "reconstruction_error": round(error, 6),
+              "reconstruction_error_mm": round(error_mm, 3), "model": str(path)}
+    print(f"learned {result['segments']} segment(s) and {result['candidates']} candidate(s) "
+          f"from {frames} frames in {seconds:.1f} s -> {path}", file=sys.stderr)
+    return result
+
+
+def summary(model: Model) -> dict:
+    """Method, segments (count, and ranges as [sequence, first, last], 1-based inclusive) and
+    candidates (count, and [sequence, frame, space] each, 1-based frames and sequences)."""
+    ranges = [[s.sequence + 1, s.first + 1, s.last + 1] for s in model.segments]
+    frames: list[list[int]] = []
+    if isinstance(model, GPDMGraph):
+        c = model.candidates
+        frames = [[model.segments[k].sequence + 1, int(f) + 1, int(k)]
+                  for k, f in zip(c.space, c.frame, strict=True)]
+    return {"method": model.method, "segments": len(ranges), "segment_ranges": ranges,
+            "candidates": len(frames), "candidate_frames": frames}

@@ -53,6 +53,9 @@ class SegmentSettings:
     latent_dim: int = 3
     """d of every segment's latent space."""
 
+    balanced: bool = False
+    """Balanced GPDMs (dynamics term weighted by lambda = D / d)."""
+
     max_iter: int = 40
     """L-BFGS iterations per round of each (warm-started) segment fit."""
 
@@ -110,8 +113,8 @@ def segment_sequences(
         return gpdm.reconstruction_error(lambda a, b: paired_distance(spec, a, b))
 
     def fit(X: np.ndarray, warm: GPDM | None) -> GPDM:
-        model = GPDM(latent_dim=settings.latent_dim, max_iter=settings.max_iter,
-                     n_rounds=settings.n_rounds, seed=settings.seed)
+        model = GPDM(latent_dim=settings.latent_dim, balanced=settings.balanced,
+                     max_iter=settings.max_iter, n_rounds=settings.n_rounds, seed=settings.seed)
         return model.fit(X, warm_start=warm)
 
     total = sum(len(X) for X in sequences)
