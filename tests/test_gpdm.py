@@ -217,5 +217,6 @@ def test_bad_input_gives_clear_errors():
 
 
 def test_pose_mean_equals_predict_pose_mean(lds_fit):
-    Z = lds_fit.Z_[:40] + 0.05
-    assert np.allclose(lds_fit.pose_mean(Z), lds_fit.predict_pose(Z)[0], atol=1e-12)
+    model = lds_fit[2]
+    Z = model.Z_[:40] + 0.05
+    assert np.allclose(model.pose_mean(Z), model.predict_pose(Z)[0], atol=1e-12)
