@@ -17,7 +17,9 @@ import viser
 
 from app.runs import Registry
 from app.scene import LAYERS, SceneView
+from app.stepper import LiveStepper
 from app.store import AnnotationError, AnnotationStore
+from gpdmgraph.errors import InputError
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x")
 
@@ -26,7 +28,7 @@ class Gui:
     """The controls; built once, rebuilt in place when another run is selected."""
 
     def __init__(self, server: viser.ViserServer, scene: SceneView, registry: Registry,
-                 store: AnnotationStore, stepper_factory=None):
+                 store: AnnotationStore):
         self.server = server
         self.scene = scene
         self.registry = registry
@@ -65,7 +67,12 @@ class Gui:
             self.ann_prev = gui.add_button("◀ previous annotation")
             self.ann_next = gui.add_button("next annotation ▶")
             self.ann_list = gui.add_markdown("")
-        self.stepper = None if stepper_factory is None else stepper_factory(self)
+        with gui.add_folder("Step-through (live filter)"):
+            self.live_start = gui.add_button("Start live filter")
+            self.live_next = gui.add_button("Next stage ▶", disabled=True)
+            self.live_status = gui.add_markdown("Runs the filter on this run's capture, one "
+                                                "stage at a time.")
+        self.stepper = LiveStepper(scene)
         self._wire()
         self._player = threading.Thread(target=self._play_loop, name="gpdmgraph-play",
                                         daemon=True)
@@ -88,6 +95,8 @@ class Gui:
         self.ann_add.on_click(lambda event: self.add_annotation(event.client))
         self.ann_prev.on_click(lambda _: self.goto_annotation(-1))
         self.ann_next.on_click(lambda _: self.goto_annotation(1))
+        self.live_start.on_click(lambda event: self._live(event.client, start=True))
+        self.live_next.on_click(lambda event: self._live(event.client, start=False))
         self.scene.on_frame(self._frame_changed)
         gui = self.server.gui
         keys = ((",", None, -1), (".", None, 1), (",", "shift", -10), (".", "shift", 10),
@@ -210,6 +219,22 @@ class Gui:
 
     def _move_cursor(self, t: int) -> None:
         self.plot.data = (self._plot_x, *self._plot_ys, self._cursor(t))
+
+    # -- step-through -----------------------------------------------------------------------
+
+    def _live(self, client, start: bool) -> None:
+        run = self.scene.run
+        if run is None:
+            return
+        self.playing = False
+        try:
+            info = self.stepper.start(run) if start else self.stepper.next_stage()
+        except (InputError, ImportError) as exc:
+            self.live_status.content = f"**cannot step**: {exc}"
+            return
+        self.live_next.disabled = False
+        self.live_status.content = (f"**live frame** {info['frame']}  \n**stage** "
+                                    f"{info['stage']} ({info['ms']:.1f} ms)")
 
     # -- annotations ------------------------------------------------------------------------
 

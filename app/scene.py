@@ -267,3 +267,16 @@ class SceneView:
                 node.visible = self.visible["latent"]
             frame = self.frame
         self.show_frame(frame)
+
+    def show_live(self, frame: int, space: np.ndarray, z: np.ndarray, weights: np.ndarray,
+                  markers: np.ndarray) -> None:
+        """Draw the live filter's particles after a stage, and its best particle's body, over
+        the run's frame ``frame`` (video, truth)."""
+        self.show_frame(frame)
+        with self.lock:
+            h = self._handles
+            with self.server.atomic():
+                h["particles"].points = self.islands.to_scene(space, z)
+                h["particles"].colors = weight_colors(weights)
+                h["tracked"].vertices = cones_mesh(self.body, markers[int(np.argmax(weights))])[0]
+        self.server.flush()

@@ -1,0 +1,176 @@
+"""The app's background job kinds, each a chain of library calls, and the bundled demo.
+
+Every job takes JSON parameters whose paths are relative to the data folder (checked with
+:func:`app.runs.inside`), reports progress, and returns what it wrote. ``make_demo`` is what
+``gpdmgraph serve`` with no run opens on: the walking protocol's graph, a rendered test capture
+and a tracking run, made once under ``<data>/demo``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from app.jobs import JobFn, Report
+from app.runs import inside
+from gpdmgraph import datasets
+from gpdmgraph.errors import InputError
+from gpdmgraph.motion import Motion, landmark_indices, load_motion
+from gpdmgraph.motion.features import FeatureSpec
+
+
+def _motion(data_dir: Path, mocap: str, fps: float, frames: str | None) -> Motion:
+    """A bundled motion by short name, or a mocap file inside the data folder."""
+    if mocap in datasets.names():
+        motion = datasets.load(mocap, fps=fps)
+    else:
+        motion = load_motion(inside(data_dir, mocap)).resample(fps)
+    if frames:
+        try:
+            first, last = (int(v) for v in str(frames).split(":"))
+        except ValueError:
+            raise InputError(f"frames must be 'A:B' (1-based, inclusive), got {frames!r}") from None
+        motion = motion.select(first, last)
+    return motion
+
+
+def render(data_dir: Path, mocap: str, out: str, frames: str | None = None, fps: float = 60.0,
+           seed: int = 0, progress: Callable[[int, int], None] | None = None) -> Path:
+    """Render a capture bundle of a motion (as ``gpdmgraph render`` does)."""
+    from gpdmgraph.vision.camera import Camera
+    from gpdmgraph.vision.render import render_capture
+
+    motion = _motion(data_dir, mocap, fps, frames)
+    landmarks = motion.joint_positions()[:, landmark_indices(motion.skeleton)]
+    camera = Camera.default_for(motion.root_positions, fps=motion.fps)
+    spec = FeatureSpec.fit([motion])
+    extra = {"poses": spec.encode(motion), **spec.to_arrays()}
+    n = motion.n_frames
+    return render_capture(landmarks, camera, inside(data_dir, out), seed=seed,
+                          root=motion.root_positions, frames=motion.frame_numbers,
+                          source=motion.source, extra_truth=extra,
+                          progress=None if progress is None else lambda i: progress(i, n))
+
+
+def train(data_dir: Path, mocap: list[str], out: str, method: str = "graph",
+          frames: str | None = None, fps: float = 60.0,
+          progress: Callable[[int, int], None] | None = None) -> Path:
+    """Train a GPDM graph (or one GPDM) on mocap sequences and save the model file."""
+    from gpdmgraph.graph.io import save_model
+    from gpdmgraph.graph.model import learn_graph, learn_single
+
+    if method not in ("graph", "gpdm"):
+        raise InputError(f"unknown training method {method!r}; expected graph or gpdm")
+    motions = [_motion(data_dir, m, fps, frames) for m in mocap]
+    if not motions:
+        raise InputError("training needs at least one mocap sequence")
+    spec = FeatureSpec.fit(motions)
+    sequences = [spec.encode(m) for m in motions]
+    if method == "graph":
+        model = learn_graph(spec, sequences, callback=progress)
+    else:
+        model = learn_single(spec, sequences)
+    path = inside(data_dir, out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return save_model(model, path)
+
+
+def track(data_dir: Path, bundle: str, model: str | None, out: str, method: str = "graph",
+          particles: int = 1000, seed: int = 0,
+          progress: Callable[[int, int], None] | None = None) -> Path:
+    """Track a capture bundle with a model and save the run files."""
+    from gpdmgraph.track.filter import FilterSettings
+    from gpdmgraph.track.session import track_bundle
+
+    bundle_dir = inside(data_dir, bundle)
+    model_path = None if not model else inside(data_dir, model)
+    out_path = inside(data_dir, out)
+    settings = FilterSettings(particles=int(particles))
+    frames = _bundle_frames(bundle_dir)
+    track_bundle(bundle_dir, model_path, method, settings, int(seed), out=out_path,
+                 progress=None if progress is None else lambda i: progress(i, frames))
+    return out_path
+
+
+def _bundle_frames(bundle_dir: Path) -> int:
+    from gpdmgraph.vision.bundle import CaptureBundle
+
+    with CaptureBundle.open(bundle_dir) as opened:
+        return len(opened)
+
+
+def _reporter(report: Report, start: float, span: float, what: str):
+    def progress(done: int, total: int) -> None:
+        report(start + span * done / max(total, 1), f"{what} {done}/{total}")
+    return progress
+
+
+def make_demo(data_dir: Path, report: Report, particles: int = 1000) -> str:
+    """The bundled demo (walking protocol, graph method), made once; returns its run path
+    relative to the data folder."""
+    run = "demo/walking-graph.run.npz"
+    if (data_dir / run).is_file():
+        return run
+    walking = datasets.protocol("walking")
+    model = "demo/walking.gpdmgraph.npz"
+    if not (data_dir / model).is_file():
+        report(0.0, "training the walking graph")
+        train(data_dir, [c.name for c in walking.train], model, "graph",
+              progress=_reporter(report, 0.0, 0.6, "training"))
+    bundle = "demo/walking-test"
+    if not (data_dir / bundle / "camera.json").is_file():
+        frames = f"{walking.test.frames[0]}:{walking.test.frames[1]}"
+        render(data_dir, walking.test.name, bundle, frames=frames,
+               progress=_reporter(report, 0.6, 0.1, "rendering"))
+    track(data_dir, bundle, model, run, "graph", particles=particles,
+          progress=_reporter(report, 0.7, 0.3, "tracking"))
+    report(1.0, "demo ready")
+    return run
+
+
+def job_kinds(data_dir: Path) -> dict[str, JobFn]:
+    """The job kinds the API offers, bound to the data folder."""
+
+    def render_job(params: dict, report: Report) -> dict:
+        """{mocap: bundled name or file, out: bundle folder, frames?: 'A:B', fps?: 60, seed?}"""
+        path = render(data_dir, str(params["mocap"]), str(params["out"]), params.get("frames"),
+                      float(params.get("fps", 60.0)), int(params.get("seed", 0)),
+                      progress=_reporter(report, 0.0, 1.0, "rendering"))
+        return {"bundle": path.relative_to(data_dir).as_posix()}
+
+    def train_job(params: dict, report: Report) -> dict:
+        """{mocap: [names or files], out: model file, method?: graph|gpdm, frames?, fps?}"""
+        mocap = params["mocap"]
+        path = train(data_dir, [mocap] if isinstance(mocap, str) else list(mocap),
+                     str(params["out"]), str(params.get("method", "graph")),
+                     params.get("frames"), float(params.get("fps", 60.0)),
+                     progress=_reporter(report, 0.0, 1.0, "training"))
+        return {"model": path.relative_to(data_dir).as_posix()}
+
+    def track_job(params: dict, report: Report) -> dict:
+        """{bundle: folder, model: file, out: run file, method?: graph|gpdm|switching,
+        particles?: 1000, seed?: 0}"""
+        track(data_dir, str(params["bundle"]), params.get("model"), str(params["out"]),
+              str(params.get("method", "graph")), int(params.get("particles", 1000)),
+              int(params.get("seed", 0)), progress=_reporter(report, 0.0, 1.0, "tracking"))
+        return {"run": str(params["out"])}
+
+    def demo_job(params: dict, report: Report) -> dict:
+        """{particles?: 1000}: train the walking graph, render the test capture, track."""
+        return {"run": make_demo(data_dir, report, int(params.get("particles", 1000)))}
+
+    return {"render": _checked(render_job), "train": _checked(train_job),
+            "track": _checked(track_job), "demo": demo_job}
+
+
+def _checked(fn: JobFn) -> JobFn:
+    """A job that turns a missing parameter into an InputError naming it."""
+
+    def run(params: dict, report: Report) -> dict:
+        try:
+            return fn(params, report)
+        except KeyError as exc:
+            raise InputError(f"job parameter {exc.args[0]!r} is missing") from None
+
+    run.__doc__ = fn.__doc__
+    return run

@@ -1,0 +1,96 @@
+"""One process, two servers: FastAPI (uvicorn) for the REST API and pages, viser for the scene.
+
+viser is not an ASGI app, so it runs beside uvicorn on its own port and threads; both share the
+data folder, the run registry and the annotation store. Both bind to 127.0.0.1 unless told.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import uvicorn
+import viser
+
+from app.api import AppState, create_app
+from app.gui import Gui
+from app.jobs import JobManager
+from app.pipeline import job_kinds
+from app.runs import Registry
+from app.scene import SceneView
+from app.store import AnnotationStore
+
+DEFAULT_HOST = "127.0.0.1"
+
+
+@dataclass
+class AppServer:
+    """The running app: call :meth:`start`, then open :attr:`url`; :meth:`stop` ends both."""
+
+    data_dir: Path
+    runs: list[Path] = field(default_factory=list)
+    host: str = DEFAULT_HOST
+    port: int = 8000
+    viser_port: int | None = None
+
+    def __post_init__(self) -> None:
+        self.data_dir = Path(self.data_dir).resolve()
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.registry = Registry(self.data_dir, self.runs)
+        self.store = AnnotationStore(self.data_dir / "annotations.sqlite")
+        self.jobs = JobManager(job_kinds(self.data_dir))
+        self.viser: viser.ViserServer | None = None
+        self.gui: Gui | None = None
+        self._uvicorn: uvicorn.Server | None = None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/"
+
+    @property
+    def scene_url(self) -> str:
+        return f"http://{self.host}:{self.viser_port or self.port + 1}/"
+
+    def start(self, timeout_s: float = 20.0) -> AppServer:
+        """Start viser and uvicorn (on a background thread) and wait until both listen."""
+        self.viser = viser.ViserServer(host=self.host, port=self.viser_port or self.port + 1,
+                                       verbose=False)
+        self.viser_port = self.viser.get_port()
+        self.scene = SceneView(self.viser, self.registry)
+        self.gui = Gui(self.viser, self.scene, self.registry, self.store)
+        state = AppState(self.data_dir, self.registry, self.store, self.jobs,
+                         scene_url=self.scene_url)
+        config = uvicorn.Config(create_app(state), host=self.host, port=self.port,
+                                log_level="warning")
+        self._uvicorn = uvicorn.Server(config)
+        self._thread = threading.Thread(target=self._uvicorn.run, name="gpdmgraph-http",
+                                        daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self._uvicorn.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError(f"the HTTP server did not start on {self.host}:{self.port}")
+            time.sleep(0.05)
+        return self
+
+    def wait(self) -> None:
+        """Block until interrupted (Ctrl-C)."""
+        try:
+            while self._thread is not None and self._thread.is_alive():
+                self._thread.join(0.5)
+        except KeyboardInterrupt:
+            pass
+
+    def stop(self) -> None:
+        if self.gui is not None:
+            self.gui.close()
+        if self._uvicorn is not None:
+            self._uvicorn.should_exit = True
+        if self._thread is not None:
+            self._thread.join(10)
+        if self.viser is not None:
+            self.viser.stop()
+        self.jobs.shutdown()

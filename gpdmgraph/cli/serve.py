@@ -1,0 +1,55 @@
+"""``gpdmgraph serve [RUN ...]``: the browser app (FastAPI + viser) over runs in a data folder.
+
+The dependency arrow is ``app -> gpdmgraph``: nothing in gpdmgraph imports ``app`` at module
+level. This command is the one allowed bridge; it imports ``app`` lazily inside :func:`run`, so
+the library and every other command work without the app's web dependencies being loaded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from gpdmgraph.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "serve", help="open runs in the browser app (3D scene, REST API, annotations)",
+        description="Start the REST API and pages (FastAPI) and the 3D scene (viser, on PORT+1) "
+                    "in one process and print the URL to open. With no RUN, opens the bundled "
+                    "demo (trained, rendered and tracked on first use, with progress shown).")
+    parser.add_argument("runs", nargs="*", metavar="RUN", help="run files (*.run.npz) to open")
+    parser.add_argument("--data", default="gpdmgraph-data", metavar="DIR",
+                        help="data folder: runs, models, bundles, annotations.sqlite "
+                             "(default ./gpdmgraph-data)")
+    parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000; the "
+                                                               "3D scene uses PORT+1)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> None:
+    from app.pipeline import make_demo
+    from app.server import AppServer
+    from gpdmgraph.cli.output import progress_callback
+
+    data = Path(args.data)
+    runs = [Path(p) for p in args.runs]
+    for path in runs:
+        if not path.is_file():
+            raise InputError("run file does not exist", path)
+    if not runs and not any(data.rglob("*.run.npz")):
+        update, close = progress_callback(100, "making the demo")
+        try:
+            make_demo(data.resolve(), lambda fraction, _msg: update(int(100 * fraction)))
+        finally:
+            close()
+    server = AppServer(data, runs, host=args.host, port=args.port).start()
+    print(f"gpdmgraph app: open {server.url}  (3D scene: {server.scene_url})", flush=True)
+    print("press Ctrl-C to stop", file=sys.stderr, flush=True)
+    try:
+        server.wait()
+    finally:
+        server.stop()
