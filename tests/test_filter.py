@@ -41,7 +41,10 @@ def capture(tmp_path_factory):
     return path, motion, spec, observations, camera, truth
 
 
-def replay_filter(capture, settings=FilterSettings(particles=200), seed=0) -> ParticleFilter:
+PLAIN = FilterSettings(particles=200)
+
+
+def replay_filter(capture, settings=PLAIN, seed=0) -> ParticleFilter:
     _, motion, spec, observations, camera, truth = capture
     poses = spec.encode(motion)
     return ParticleFilter(TruthReplay(spec, poses), observations, camera, settings=settings,

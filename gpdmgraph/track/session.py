@@ -77,7 +77,7 @@ def make_dynamics(model_path: str | Path | None, method: str, bundle: CaptureBun
 
 
 def _load(path: str | Path):
-    from gpdmgraph.graph.model import load_model
+    from gpdmgraph.graph.io import load_model
 
     return load_model(path)
 

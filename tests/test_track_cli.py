@@ -1,0 +1,61 @@
+"""``gpdmgraph track`` and ``gpdmgraph evaluate`` on a short rendered capture (sanity method)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gpdmgraph import datasets
+from gpdmgraph.cli import main
+from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.track.capture import render_motion
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    motion = datasets.protocol("walking").test_motion().select(1, 20)
+    spec = FeatureSpec.fit([motion])
+    return render_motion(motion, tmp_path_factory.mktemp("cli") / "bundle", seed=5, spec=spec)
+
+
+def test_track_then_evaluate_print_their_json_keys(bundle, tmp_path, capsys):
+    out = tmp_path / "walk"
+    assert main(["track", str(bundle), "--method", "truth", "--particles", "100", "--seed",
+                 "2", "--out", str(out), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert {"method", "frames", "particles", "seconds", "fps", "mean_error_mm"} <= set(result)
+    assert result["frames"] == 20 and result["particles"] == 100
+    assert result["mean_error_mm"] < 40.0
+    assert main(["evaluate", str(out) + ".run.json", "--json"]) == 0
+    evaluated = json.loads(capsys.readouterr().out)
+    assert set(evaluated) >= {"mean_error_mm", "median_error_mm", "frames", "per_frame_mm"}
+    assert evaluated["mean_error_mm"] == pytest.approx(result["mean_error_mm"], rel=1e-5)
+
+
+def test_bad_run_file_and_missing_model_exit_2_with_one_line(bundle, tmp_path, capsys):
+    bad = tmp_path / "bad.run.npz"
+    bad.write_bytes(b"not a zip")
+    assert main(["evaluate", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.run.npz" in err[0]
+    assert main(["track", str(bundle), "--method", "graph", "--out", str(tmp_path / "x")]) == 2
+    assert "--model" in capsys.readouterr().err
+    assert main(["track", str(tmp_path / "nowhere"), "--method", "truth",
+                 "--out", str(tmp_path / "y")]) == 2
+    assert "nowhere" in capsys.readouterr().err
+
+
+def test_a_capture_without_truth_needs_an_initial_pose(bundle, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "untruthful"
+    shutil.copytree(bundle, copy)
+    (copy / "truth.npz").unlink()
+    assert main(["track", str(copy), "--method", "truth", "--out", str(tmp_path / "z")]) == 2
+    assert "truth.npz" in capsys.readouterr().err
+    pose = tmp_path / "pose.json"
+    pose.write_text('{"pose": [1, 2]}')
+    assert main(["track", str(copy), "--method", "truth", "--init-pose", str(pose),
+                 "--out", str(tmp_path / "z")]) == 2
+    assert "pose.json" in capsys.readouterr().err
