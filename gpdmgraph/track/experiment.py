@@ -259,3 +259,36 @@ def _write_text(path: Path, text: str) -> None:
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     _write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def add_arguments(parser: Any) -> None:
+    """The options of ``gpdmgraph experiment tracking`` (hooked in by ``gpdmgraph.cli``)."""
+    parser.add_argument("--seeds", type=int, default=3, help="seeds per cell (default 3)")
+    parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
+    parser.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS))
+    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
+                        help="results folder; finished cells there are not recomputed")
+    parser.add_argument("--workers", type=int, help="parallel processes (default: CPU count)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the cells on this Dask distributed scheduler instead")
+
+
+def command(args: Any) -> dict[str, Any]:
+    """Run ``gpdmgraph experiment tracking`` and return its result (one row per protocol and
+    method, the Markdown table and the figure paths)."""
+    import sys
+
+    from gpdmgraph.cli.output import progress_callback
+
+    todo = cells(args.protocols, args.methods, args.seeds)
+    update, close = progress_callback(len(todo), "cells")
+    finished = []
+    try:
+        run_cells(todo, args.out, args.particles, args.workers, args.scheduler,
+                  on_done=lambda r: (finished.append(r), update(len(finished))))
+    finally:
+        close()
+    result = report(args.out)
+    print(result["table"], file=sys.stderr)
+    return result
