@@ -1,0 +1,261 @@
+"""The REST API, endpoint by endpoint, with FastAPI's test client; bad requests get a clear 4xx
+and leave what is stored unchanged."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from app import pipeline
+from app.api import AppState, create_app
+from app.jobs import JobManager
+from app.runs import Registry
+from app.store import AnnotationStore
+from gpdmgraph import datasets
+from gpdmgraph.graph.io import save_model
+from gpdmgraph.graph.model import learn_graph
+from gpdmgraph.graph.segment import SegmentSettings
+from gpdmgraph.motion.features import FeatureSpec
+
+FRAMES, PARTICLES = 30, 200
+RUN_ID = "runs--small"
+
+
+def make_small_run(data_dir: Path) -> str:
+    """A small real run under ``data_dir``: a graph trained briefly on the bundled walk, a
+    30-frame rendered capture of the test walk, tracked with 200 particles. Returns its id.
+
+    The one place that builds the app tests' run (test_scene and test_browser import it).
+    """
+    pipeline.render(data_dir, "07_05", "bundles/small", frames=f"1:{FRAMES}")
+    motion = datasets.load("07_01", fps=60)
+    spec = FeatureSpec.fit([motion])
+    graph = learn_graph(spec, [spec.encode(motion)], SegmentSettings(max_iter=20, n_rounds=1))
+    (data_dir / "models").mkdir(parents=True, exist_ok=True)
+    save_model(graph, data_dir / "models/small.gpdmgraph.npz")
+    pipeline.track(data_dir, "bundles/small", "models/small.gpdmgraph.npz",
+                   "runs/small.run.npz", "graph", particles=PARTICLES, seed=0)
+    return RUN_ID
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("data")
+    make_small_run(folder)
+    return folder
+
+
+def slow_job(params: dict, report) -> dict:
+    """{steps}: report progress `steps` times, 20 ms apart."""
+    import time
+
+    for i in range(int(params["steps"])):
+        report(i / params["steps"], f"step {i}")
+        time.sleep(0.02)
+    return {"steps": params["steps"]}
+
+
+@pytest.fixture()
+def client(data_dir: Path, tmp_path: Path) -> TestClient:
+    store = AnnotationStore(tmp_path / "annotations.sqlite")
+    jobs = JobManager({"slow": slow_job, **pipeline.job_kinds(data_dir)})
+    state = AppState(data_dir, Registry(data_dir), store, jobs, scene_url="http://x:1/",
+                     upload_limit_bytes=1000)
+    with TestClient(create_app(state)) as c:
+        yield c
+    jobs.shutdown()
+
+
+def test_runs_list_summary_and_frames(client: TestClient) -> None:
+    runs = client.get("/api/runs").json()
+    assert [r["id"] for r in runs] == [RUN_ID]
+    summary = client.get(f"/api/runs/{RUN_ID}").json()
+    assert summary["frames"] == FRAMES and summary["particles"] == PARTICLES
+    assert summary["method"] == "graph" and summary["has_truth"]
+    assert len(summary["error_mm_per_frame"]) == FRAMES
+    assert summary["mean_error_mm"] == pytest.approx(np.mean(summary["error_mm_per_frame"]))
+    f0 = client.get(f"/api/runs/{RUN_ID}/frames/0").json()
+    f9 = client.get(f"/api/runs/{RUN_ID}/frames/9", params={"particles": "true"}).json()
+    assert f0["frame"] == 0 and len(f0["estimate"]["markers"]) == 15
+    assert sum(f0["particles_per_space"]) == PARTICLES
+    assert f0["estimate"]["markers"] != f9["estimate"]["markers"]
+    assert len(f9["particles"]["weight"]) == PARTICLES
+    assert sum(f9["particles"]["weight"]) == pytest.approx(1.0, abs=1e-3)
+    err = np.linalg.norm(np.array(f9["estimate"]["markers"])
+                         - np.array(f9["truth"]["markers"]), axis=1).mean()
+    assert f9["error_mm"] == pytest.approx(err, rel=1e-3)
+    assert set(f9["stage_seconds"]) == {"likelihood", "resampling", "inter-transition",
+                                        "intra-transition", "mapping"}
+    assert "/api/runs/{run_id}/frames/{t}" in client.get("/openapi.json").json()["paths"]
+
+
+@pytest.mark.parametrize("t", [-1, FRAMES, 10_000])
+def test_frame_out_of_range(client: TestClient, t: int) -> None:
+    response = client.get(f"/api/runs/{RUN_ID}/frames/{t}")
+    assert response.status_code == 422
+    assert "outside 0..29" in response.json()["detail"]
+
+
+def test_unknown_ids(client: TestClient) -> None:
+    for path in ("/api/runs/nope", "/api/runs/nope/frames/0", "/api/jobs/nope",
+                 "/api/annotations/999", "/api/bundles/nope/frames/0",
+                 "/api/runs/nope/export/markers.csv"):
+        response = client.get(path)
+        assert response.status_code == 404, path
+        assert "unknown" in response.json()["detail"]
+    assert client.delete("/api/annotations/999").status_code == 404
+    assert client.patch("/api/annotations/999", json={"label": "x"}).status_code == 404
+
+
+def test_models_bundles_and_video_frames(client: TestClient) -> None:
+    assert [m["id"] for m in client.get("/api/models").json()] == ["models/small.gpdmgraph.npz"]
+    bundles = client.get("/api/bundles").json()
+    assert bundles[0]["id"] == "bundles/small" and bundles[0]["has_truth"]
+    jpeg = client.get("/api/bundles/bundles/small/frames/3")
+    png = client.get("/api/runs/runs--small/video/3", params={"format": "png"})
+    assert jpeg.headers["content-type"] == "image/jpeg" and jpeg.content[:2] == b"\xff\xd8"
+    assert png.headers["content-type"] == "image/png" and png.content[:4] == b"\x89PNG"
+    assert client.get("/api/bundles/bundles/small/frames/30").status_code == 422
+    assert client.get("/api/bundles/bundles/small/frames/0",
+                      params={"format": "gif"}).status_code == 422
+
+
+def test_paths_outside_the_data_folder(client: TestClient) -> None:
+    for bundle in ("..%2F..%2Fetc", "%2Fetc", "bundles%2F..%2F..%2F.."):
+        response = client.get(f"/api/bundles/{bundle}/frames/0")
+        assert response.status_code == 403, bundle
+        assert "outside the data folder" in response.json()["detail"]
+    response = client.post("/api/uploads", params={"dest": "../escape", "kind": "mocap"},
+                           files={"file": ("a.bvh", b"HIERARCHY")})
+    assert response.status_code == 403
+    job = client.post("/api/jobs", json={"kind": "render", "params": {
+        "mocap": "07_05", "out": "../../outside", "frames": "1:2"}}).json()
+    done = client.get(f"/api/jobs/{job['id']}").json()
+    while done["state"] in ("queued", "running"):
+        done = client.get(f"/api/jobs/{job['id']}").json()
+    assert done["state"] == "failed" and "outside the data folder" in done["error"]
+
+
+def test_annotations_crud_and_exports(client: TestClient) -> None:
+    a = client.post("/api/annotations", json={"run": RUN_ID, "frame": 4, "label": "foot strike",
+                                             "note": "left"})
+    assert a.status_code == 201
+    b = client.post("/api/annotations", json={"run": RUN_ID, "frame": 10, "frame_end": 14,
+                                             "label": "tracking lost"}).json()
+    items = client.get("/api/annotations", params={"run": RUN_ID}).json()
+    assert [(i["frame"], i["frame_end"], i["label"]) for i in items] == [
+        (4, None, "foot strike"), (10, 14, "tracking lost")]
+    assert client.get("/api/annotations", params={"run": "other"}).json() == []
+    patched = client.patch(f"/api/annotations/{b['id']}", json={"note": "occluded arm",
+                                                               "frame_end": 16}).json()
+    assert patched["note"] == "occluded arm" and patched["frame_end"] == 16
+    rows = list(csv.DictReader(io.StringIO(client.get("/api/exports/annotations.csv").text)))
+    assert [r["label"] for r in rows] == ["foot strike", "tracking lost"]
+    assert rows[1]["frame_end"] == "16" and rows[0]["frame_end"] == ""
+    exported = json.loads(client.get("/api/exports/annotations.json").text)
+    assert exported[1]["note"] == "occluded arm"
+    assert client.delete(f"/api/annotations/{a.json()['id']}").status_code == 204
+    assert [i["id"] for i in client.get("/api/annotations").json()] == [b["id"]]
+
+
+@pytest.mark.parametrize("body, fragment", [
+    ({"run": RUN_ID, "frame": 3}, "label"),
+    ({"run": RUN_ID, "frame": -1, "label": "x"}, "frame"),
+    ({"run": RUN_ID, "frame": "three", "label": "x"}, "frame"),
+    ({"run": RUN_ID, "frame": 3, "label": ""}, "label"),
+    ({"run": RUN_ID, "frame": 3, "label": "x" * 81}, "label"),
+    ({"run": RUN_ID, "frame": 3, "label": "x", "colour": "red"}, "colour"),
+    ({"run": RUN_ID, "frame": 30, "label": "x"}, "outside 0..29"),
+    ({"run": RUN_ID, "frame": 5, "frame_end": 2, "label": "x"}, "frame_end"),
+])
+def test_malformed_annotations_change_nothing(client: TestClient, body: dict,
+                                              fragment: str) -> None:
+    kept = client.post("/api/annotations", json={"run": RUN_ID, "frame": 1, "label": "keep"})
+    before = client.get("/api/annotations").json()
+    response = client.post("/api/annotations", json=body)
+    assert response.status_code == 422
+    assert fragment in json.dumps(response.json()["detail"])
+    bad_patch = client.patch(f"/api/annotations/{kept.json()['id']}", json={"frame": 99})
+    assert bad_patch.status_code == 422 and "outside" in bad_patch.json()["detail"]
+    assert client.get("/api/annotations").json() == before
+
+
+def test_annotation_for_unknown_run(client: TestClient) -> None:
+    response = client.post("/api/annotations", json={"run": "nope", "frame": 0, "label": "x"})
+    assert response.status_code == 404 and "unknown run" in response.json()["detail"]
+    assert client.get("/api/annotations").json() == []
+
+
+def test_upload_limit_and_kinds(client: TestClient, data_dir: Path) -> None:
+    ok = client.post("/api/uploads", params={"dest": "uploads", "kind": "mocap"},
+                     files={"file": ("walk.bvh", b"HIERARCHY\n" * 10)})
+    assert ok.status_code == 201 and ok.json() == {"path": "uploads/walk.bvh", "bytes": 100}
+    big = client.post("/api/uploads", params={"dest": "uploads", "kind": "mocap"},
+                      files={"file": ("walk.bvh", b"x" * 5000)})
+    assert big.status_code == 413 and "limit of 1000 bytes" in big.json()["detail"]
+    assert (data_dir / "uploads/walk.bvh").read_bytes() == b"HIERARCHY\n" * 10
+    assert [p.name for p in (data_dir / "uploads").iterdir()] == ["walk.bvh"]
+    wrong = client.post("/api/uploads", params={"dest": "uploads", "kind": "video"},
+                        files={"file": ("clip.txt", b"abc")})
+    assert wrong.status_code == 400 and "*.mp4" in wrong.json()["detail"]
+
+
+def test_jobs_progress_cancel_and_errors(client: TestClient) -> None:
+    kinds = client.get("/api/jobs/kinds").json()
+    assert {"render", "train", "track", "demo", "slow"} <= set(kinds)
+    job = client.post("/api/jobs", json={"kind": "slow", "params": {"steps": 3}})
+    assert job.status_code == 202
+    state = job.json()
+    while state["state"] in ("queued", "running"):
+        state = client.get(f"/api/jobs/{state['id']}").json()
+    assert state["state"] == "done" and state["result"] == {"steps": 3}
+    assert state["progress"] == 1.0
+    long = client.post("/api/jobs", json={"kind": "slow", "params": {"steps": 500}}).json()
+    cancelled = client.post(f"/api/jobs/{long['id']}/cancel").json()
+    assert cancelled["id"] == long["id"]
+    while cancelled["state"] in ("queued", "running"):
+        cancelled = client.get(f"/api/jobs/{long['id']}").json()
+    assert cancelled["state"] == "cancelled" and cancelled["progress"] < 1.0
+    assert client.post("/api/jobs", json={"kind": "bake", "params": {}}).status_code == 422
+    missing = client.post("/api/jobs", json={"kind": "track", "params": {}}).json()
+    while missing["state"] in ("queued", "running"):
+        missing = client.get(f"/api/jobs/{missing['id']}").json()
+    assert missing["state"] == "failed" and "'bundle' is missing" in missing["error"]
+    assert client.post("/api/jobs/nope/cancel").status_code == 404
+
+
+def test_track_job_writes_a_run(client: TestClient, data_dir: Path) -> None:
+    job = client.post("/api/jobs", json={"kind": "track", "params": {
+        "bundle": "bundles/small", "model": "models/small.gpdmgraph.npz",
+        "out": "runs/job.run.npz", "particles": 50, "seed": 1}}).json()
+    while job["state"] in ("queued", "running"):
+        job = client.get(f"/api/jobs/{job['id']}").json()
+    assert job["state"] == "done", job["error"]
+    summary = client.get("/api/runs/runs--job").json()
+    assert summary["particles"] == 50 and summary["frames"] == FRAMES
+    (data_dir / "runs/job.run.npz").unlink()
+    (data_dir / "runs/job.run.json").unlink()
+
+
+def test_exports_markers_and_overlay(client: TestClient) -> None:
+    text = client.get(f"/api/runs/{RUN_ID}/export/markers.csv").text
+    rows = list(csv.reader(io.StringIO(text)))
+    assert len(rows) == FRAMES + 1 and len(rows[0]) == 3 + 45 + 45
+    assert rows[0][:4] == ["frame", "frame_number", "error_mm", "pelvis_x"]
+    video = client.get(f"/api/runs/{RUN_ID}/export/overlay.mp4")
+    assert video.status_code == 200 and video.headers["content-type"] == "video/mp4"
+    assert len(video.content) > 10_000
+
+
+def test_pages_link_to_the_scene(client: TestClient) -> None:
+    for page in ("/", "/jobs", "/annotations"):
+        response = client.get(page)
+        assert response.status_code == 200 and 'class="scene"' in response.text
+    assert client.get("/api/config").json()["scene_url"] == "http://x:1/"
+    assert client.get("/static/app.js").status_code == 200
