@@ -18,6 +18,7 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.graph.model import GPDMGraph, SingleGPDM, learn_graph, learn_single
+from gpdmgraph.graph.segment import PAPER_THRESHOLD, SegmentSettings
 from gpdmgraph.motion.distance import pose_distance
 from gpdmgraph.motion.features import FeatureSpec
 
@@ -50,8 +51,17 @@ class ProtocolResult:
              "mean_error_mm": float(gm.mean()),
              "percent_of_gpdm": float(100.0 * g.mean() / s.mean()),
              "segments": self.graph.n_spaces, "candidates": len(self.graph.candidates),
-             "seconds": round(self.graph_seconds, 3)},
+             "seconds": round(self.graph_seconds, 3),
+             "candidate_gap_frames": self.candidate_gap()},
         ]
+
+    def candidate_gap(self) -> float:
+        """Median frames between consecutive candidates of one training sequence."""
+        c = self.graph.candidates
+        seq = np.array([self.graph.segments[k].sequence for k in c.space])
+        gaps = [np.diff(np.sort(c.frame[seq == i])) for i in range(len(self.sequence_lengths))]
+        gaps = np.concatenate(gaps) if gaps else np.zeros(0)
+        return float(np.median(gaps)) if len(gaps) else float("nan")
 
 
 def run_protocol(name: str) -> ProtocolResult:
@@ -159,8 +169,17 @@ def markdown(rows: list[dict], figures: list[Path]) -> str:
             f"| {r['protocol']} | {r['frames']} | {r['method']} | {r['segments']} | "
             f"{r['candidates']} | {r['mean_error']:.5f} | {r['mean_error_mm']:.2f} | "
             f"{r['percent_of_gpdm']:.1f}% | {r['seconds']:.2f} |")
+    th = SegmentSettings().threshold
+    gaps = ", ".join(f"{r['protocol']} {r['candidate_gap_frames']:g}" for r in rows
+                     if r["method"] == "graph")
     lines += ["", "The paper (HumanEva S1) reports the graph's error at 9.7%, 61.5% and 2.5% of "
-              "one GPDM's for walking, jogging and gesture.", ""]
+              "one GPDM's for walking, jogging and gesture.", "",
+              f"Segmentation threshold: TH = {th:g} in this project's Eq. 8 units (the paper's "
+              f"TH = {PAPER_THRESHOLD:g} never splits walking here: one GPDM's worst walking "
+              "frame is about 0.43; see `gpdmgraph/graph/segment.py`). Median frames between "
+              f"consecutive candidates (60 Hz): {gaps}; a walking gait cycle is about 65 "
+              "frames, so walking has one candidate per half cycle, at the extreme stride "
+              "poses (the blue/red crossings of the distance matrix).", ""]
     lines += [f"![{p.stem}]({p.name})" for p in figures]
     return "\n".join(lines) + "\n"
 
