@@ -1,29 +1,53 @@
-"""``gpdmgraph demo``: the README's main job on the bundled data."""
+"""``gpdmgraph demo``: the README's main job — learn, render, track, report, open the app."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from gpdmgraph import datasets
-from gpdmgraph.cli.output import add_json_flag
+from gpdmgraph.cli.output import add_json_flag, emit, progress_callback
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "demo", help="run the main job on the bundled walk",
-        description="Load the bundled CMU walk and report what it holds.")
+        "demo", help="learn a GPDM graph on the bundled walk, track its video, open the app",
+        description="The main job on the bundled data: learn a GPDM graph on CMU 07_01 + 07_02 "
+                    "(60 Hz), render the monocular test capture of CMU 07_05 frames 1-150, track "
+                    "it with the latent-space particle filter, print the 15-marker error, then "
+                    "open the browser app on the run. What exists in DATA/demo is reused.")
+    parser.add_argument("--data", default="gpdmgraph-data", metavar="DIR",
+                        help="data folder of the app; the demo writes DIR/demo "
+                             "(default ./gpdmgraph-data)")
+    parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--no-serve", action="store_true",
+                        help="only make the demo and print the result; do not open the app")
+    parser.add_argument("--host", default="127.0.0.1", help="app address (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=8000, help="app HTTP port (default 8000)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> dict:
-    walking = datasets.protocol("walking")
-    train = walking.training_motions()
-    test = walking.test_motion()
-    return {
-        "protocol": walking.name,
-        "training_sequences": [m.source for m in train],
-        "training_frames": sum(m.n_frames for m in train),
-        "test_frames": test.n_frames,
-        "fps": walking.fps,
+def run(args: argparse.Namespace) -> dict | None:
+    from gpdmgraph.demo import make_demo
+
+    update, close = progress_callback(1000, "demo")
+    try:
+        result = make_demo(Path(args.data) / "demo", particles=args.particles, seed=args.seed,
+                           progress=lambda fraction, _what: update(int(1000 * fraction)))
+    finally:
+        close()
+    summary = {
+        "model": str(result.model), "bundle": str(result.bundle), "run": str(result.run),
+        "segments": result.segments, "candidates": result.candidates,
+        "train_seconds": round(result.train_seconds, 2), "track_fps": round(result.track_fps, 2),
+        "mean_error_mm": round(result.mean_error_mm, 2),
     }
+    if args.no_serve:
+        return summary
+    emit(summary, as_json=args.json)
+    from gpdmgraph.cli import serve
+
+    serve.run(argparse.Namespace(runs=[str(result.run)], data=args.data, host=args.host,
+                                 port=args.port))
+    return None
