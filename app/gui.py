@@ -99,8 +99,7 @@ class Gui:
         self.live_next.on_click(lambda event: self._live(event.client, start=False))
         self.scene.on_frame(self._frame_changed)
         gui = self.server.gui
-        keys = ((",", None, -1), (".", None, 1), (",", "shift", -10), (".", "shift", 10),
-                ("<", "shift", -10), (">", "shift", 10))
+        keys = ((",", None, -1), (".", None, 1), (",", "shift", -10), (".", "shift", 10))
         for key, modifier, delta in keys:
             command = gui.add_command(f"step {delta:+d}", hotkey=key, modifier=modifier)
             command.on_trigger(lambda _, delta=delta: self.step(delta))

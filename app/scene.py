@@ -146,6 +146,15 @@ class SceneView:
                 color=(60, 60, 60), wxyz=vtf.SO3.from_matrix(cam.R.T).wxyz,
                 position=cam.center * MM, image=self._preview(0), format="jpeg")
         self._build_latent(run, mid)
+        target = np.array([mid[0], 1.4, mid[1]])
+        eye = (self.camera.center * MM if self.camera is not None
+               else target + (4.0, 1.0, 4.0))
+        eye = target + 1.3 * (eye - target) + (0.0, 1.2, 0.0)
+        self.server.initial_camera.position = tuple(eye)
+        self.server.initial_camera.look_at = tuple(target)
+        for client in self.server.get_clients().values():
+            client.camera.position = tuple(eye)
+            client.camera.look_at = tuple(target)
 
     def _build_latent(self, run: RunData, mid: np.ndarray) -> None:
         scene = self.server.scene

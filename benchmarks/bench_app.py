@@ -1,0 +1,57 @@
+"""Time from a frame change to the scene update being sent, at 1000 particles (target < 50 ms).
+
+Builds a small real run (rendered 60-frame capture of the test walk, a briefly trained graph,
+tracked with 1000 particles) in a temporary folder, opens it in a viser server with a connected
+scene, and times ``SceneView.show_frame`` (all handle updates, the 2D overlay, the flush).
+
+    python benchmarks/bench_app.py
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import viser
+
+from app import pipeline
+from app.runs import Registry
+from app.scene import SceneView
+from gpdmgraph import datasets
+from gpdmgraph.graph.io import save_model
+from gpdmgraph.graph.model import learn_graph
+from gpdmgraph.graph.segment import SegmentSettings
+from gpdmgraph.motion.features import FeatureSpec
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp)
+        pipeline.render(data, "07_05", "bundles/b", frames="1:60")
+        motion = datasets.load("07_01", fps=60)
+        spec = FeatureSpec.fit([motion])
+        graph = learn_graph(spec, [spec.encode(motion)], SegmentSettings(max_iter=20, n_rounds=1))
+        (data / "models").mkdir()
+        save_model(graph, data / "models/m.gpdmgraph.npz")
+        pipeline.track(data, "bundles/b", "models/m.gpdmgraph.npz", "runs/r.run.npz", "graph",
+                       particles=1000)
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+        view = SceneView(server, Registry(data))
+        view.set_run("runs--r")
+        for t in range(60):  # warm the video frame cache
+            view.show_frame(t)
+        times = []
+        for t in np.random.default_rng(0).integers(0, 60, 200):
+            start = time.perf_counter()
+            view.show_frame(int(t))
+            times.append(time.perf_counter() - start)
+        server.stop()
+    ms = 1000 * np.array(times)
+    print(f"frame change -> scene update sent, 1000 particles: median {np.median(ms):.2f} ms, "
+          f"p95 {np.percentile(ms, 95):.2f} ms, max {ms.max():.2f} ms (target < 50 ms)")
+
+
+if __name__ == "__main__":
+    main()
