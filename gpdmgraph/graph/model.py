@@ -214,7 +214,7 @@ class _Spaces:
         for k, g in enumerate(self.gpdms):
             m = space == k
             if np.any(m):
-                out[m] = g.predict_pose(z[m])[0]
+                out[m] = g.pose_mean(z[m])
         return out
 
     def _land(self, space: np.ndarray, z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
