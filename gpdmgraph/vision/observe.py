@@ -90,24 +90,27 @@ class Observation:
         """An observation from a given mask and edge map (e.g. a true silhouette in tests)."""
         foreground = np.asarray(foreground, dtype=bool)
         edges = np.asarray(edges, dtype=np.float32)
-        soft = foreground.astype(np.float32)
-        if settings.fg_blur_sigma > 0:
-            soft = cv2.GaussianBlur(soft, (0, 0), settings.fg_blur_sigma)
         area = int(foreground.sum())
         return cls(foreground=foreground, edges=edges,
-                   fg_soft=np.pad(soft, 1), edges_padded=np.pad(edges, 1),
+                   fg_soft=_padded_blur(foreground.astype(np.float32), settings.fg_blur_sigma),
+                   edges_padded=_padded_blur(edges, 0.0),
                    fg_points=grid_sample(foreground, settings.fg_samples), fg_area=area)
 
 
 def foreground_mask(frame_bgr: np.ndarray, background_bgr: np.ndarray,
                     settings: ObserveSettings = ObserveSettings()) -> np.ndarray:
-    """(H, W) bool foreground by background subtraction, opened, closed and despeckled."""
-    a = frame_bgr.astype(np.float32)
-    b = background_bgr.astype(np.float32)
+    """(H, W) bool foreground by background subtraction, opened, closed and despeckled.
+
+    Works on 8-bit images with OpenCV's saturating arithmetic (a few ms for 640 x 480)."""
+    a = _as_u8(frame_bgr)
     if settings.pre_blur_sigma > 0:
         a = cv2.GaussianBlur(a, (0, 0), settings.pre_blur_sigma)
-        b = cv2.GaussianBlur(b, (0, 0), settings.pre_blur_sigma)
-    mask = (np.abs(a - b).max(axis=2) > settings.threshold).astype(np.uint8)
+    b = _blurred_background(background_bgr, settings.pre_blur_sigma)
+    channels = cv2.split(cv2.absdiff(a, b))
+    largest = channels[0]
+    for channel in channels[1:]:
+        largest = cv2.max(largest, channel)
+    _, mask = cv2.threshold(largest, settings.threshold, 1, cv2.THRESH_BINARY)
     if settings.open_px > 1:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.open_px,) * 2)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
@@ -122,20 +125,86 @@ def foreground_mask(frame_bgr: np.ndarray, background_bgr: np.ndarray,
     return mask.astype(bool)
 
 
+_LAST_BACKGROUND: list[tuple[np.ndarray, float, np.ndarray]] = []
+"""The last background blurred, kept as (the caller's array, sigma, blurred): a capture's frames
+are all compared with one background, so it is blurred once, not once per frame."""
+
+
+def _blurred_background(background_bgr: np.ndarray, sigma: float) -> np.ndarray:
+    """The background as uint8, blurred by ``sigma`` (cached for the same array object)."""
+    for source, cached_sigma, blurred in _LAST_BACKGROUND:
+        if source is background_bgr and cached_sigma == sigma:
+            return blurred
+    blurred = _as_u8(background_bgr)
+    if sigma > 0:
+        blurred = cv2.GaussianBlur(blurred, (0, 0), sigma)
+    _LAST_BACKGROUND[:] = [(background_bgr, sigma, blurred)]
+    return blurred
+
+
+def _as_u8(image: np.ndarray) -> np.ndarray:
+    """An image as uint8 (values outside [0, 255] clipped)."""
+    image = np.asarray(image)
+    if image.dtype == np.uint8:
+        return image
+    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+
+
 def edge_map(frame_bgr: np.ndarray, foreground: np.ndarray,
              settings: ObserveSettings = ObserveSettings()) -> np.ndarray:
-    """(H, W) float32 blurred Canny edges in [0, 1], kept near the foreground."""
-    grey = cv2.cvtColor(frame_bgr.astype(np.uint8), cv2.COLOR_BGR2GRAY)
-    grey = cv2.GaussianBlur(grey, (0, 0), 1.0)
+    """(H, W) float32 blurred Canny edges in [0, 1], kept near the foreground.
+
+    With ``edge_mask_px`` > 0 only the foreground's bounding box, grown by the mask width and the
+    blur's reach, is processed: everything outside it is zero anyway.
+    """
+    grey = cv2.cvtColor(_as_u8(frame_bgr), cv2.COLOR_BGR2GRAY)
+    out = np.zeros(grey.shape, np.float32)
+    window = (slice(None), slice(None))
+    if settings.edge_mask_px > 0:
+        reach = settings.edge_mask_px + _blur_reach(settings.edge_blur_sigma) + 4
+        window = _grown_box(foreground, reach)
+        if window is None:
+            return out
+    grey = cv2.GaussianBlur(grey[window], (0, 0), 1.0)
     edges = cv2.Canny(grey, settings.canny_low, settings.canny_high).astype(np.float32) / 255.0
     if settings.edge_mask_px > 0:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * settings.edge_mask_px + 1,) * 2)
-        near = cv2.dilate(foreground.astype(np.uint8), kernel).astype(bool)
+        near = cv2.dilate(foreground[window].astype(np.uint8), kernel).astype(bool)
         edges[~near] = 0.0
     if settings.edge_blur_sigma > 0:
         edges = cv2.GaussianBlur(edges, (0, 0), settings.edge_blur_sigma)
     peak = float(edges.max())
-    return edges / peak if peak > 0 else edges
+    out[window] = edges / peak if peak > 0 else edges
+    return out
+
+
+def _blur_reach(sigma: float) -> int:
+    """Pixels beyond which OpenCV's Gaussian of ``sigma`` (kernel size from sigma) is zero."""
+    return int(np.ceil(4.0 * sigma)) + 1 if sigma > 0 else 0
+
+
+def _grown_box(mask: np.ndarray, grow: int) -> tuple[slice, slice] | None:
+    """The bounding box of a mask's nonzero pixels grown by ``grow`` px (clipped to the image),
+    or None for an empty mask."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if len(rows) == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    h, w = mask.shape
+    return (slice(max(rows[0] - grow, 0), min(rows[-1] + grow + 1, h)),
+            slice(max(cols[0] - grow, 0), min(cols[-1] + grow + 1, w)))
+
+
+def _padded_blur(image: np.ndarray, sigma: float) -> np.ndarray:
+    """``image`` (float32, zero outside some region) Gaussian-blurred and zero-padded by 1 px;
+    only the nonzero region (grown by the blur's reach) is filtered."""
+    out = np.zeros((image.shape[0] + 2, image.shape[1] + 2), np.float32)
+    window = _grown_box(image != 0, _blur_reach(sigma) + 2)
+    if window is None:
+        return out
+    inner = out[1:-1, 1:-1]
+    inner[window] = cv2.GaussianBlur(image[window], (0, 0), sigma) if sigma > 0 else image[window]
+    return out
 
 
 def grid_sample(mask: np.ndarray, count: int) -> np.ndarray:
