@@ -19,12 +19,14 @@ Weights live in log space; every random draw comes from the generator the caller
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from gpdmgraph.errors import BundleError
 from gpdmgraph.graph.dynamics import DynamicsModel
@@ -259,7 +261,8 @@ class ParticleFilter:
             raise RuntimeError(f"all {self.n_frames} frames are tracked")
         name = STAGES[self.stage]
         start = time.perf_counter()
-        getattr(self, "_" + name)()
+        with _blas_controller().limit(limits=1, user_api="blas"):
+            getattr(self, "_" + name)()
         seconds = time.perf_counter() - start
         self._pending["seconds"][self.stage] = seconds
         frame, record = self.frame, None
@@ -383,6 +386,14 @@ class ParticleFilter:
         st = self._state
         st["poses"] = np.asarray(self.model.decode(st["space"], st["z"]), dtype=float)
         st["markers"] = self.spec.markers(st["poses"], st["ground"], st["heading"])
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    """The BLAS thread pools (found once). Each stage runs with BLAS on one thread: its matrix
+    products are small (1000 particles), and on a few cores threading them costs more time
+    than it saves (the likelihood takes 2.5 times longer on two threads)."""
+    return ThreadpoolController()
 
 
 def move_roots(poses: np.ndarray, ground: np.ndarray, heading: np.ndarray, fps: float
