@@ -208,7 +208,8 @@ class Gui:
         with self._plot_folder:
             self.plot = self.server.gui.add_uplot(
                 data=(x, *ys, self._cursor(0)), series=tuple(series), title="error (mm)",
-                aspect=1.6, legend={"show": True})
+                aspect=1.6, legend={"show": True},
+                scales={"x": {"time": False, "auto": True}})
 
     def _cursor(self, t: int) -> np.ndarray:
         cursor = np.full_like(self._plot_x, np.nan)

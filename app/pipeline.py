@@ -15,7 +15,7 @@ from app.jobs import JobFn, Report
 from app.runs import inside
 from gpdmgraph import datasets
 from gpdmgraph.errors import InputError
-from gpdmgraph.motion import Motion, landmark_indices, load_motion
+from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.features import FeatureSpec
 
 
@@ -37,19 +37,12 @@ def _motion(data_dir: Path, mocap: str, fps: float, frames: str | None) -> Motio
 def render(data_dir: Path, mocap: str, out: str, frames: str | None = None, fps: float = 60.0,
            seed: int = 0, progress: Callable[[int, int], None] | None = None) -> Path:
     """Render a capture bundle of a motion (as ``gpdmgraph render`` does)."""
-    from gpdmgraph.vision.camera import Camera
-    from gpdmgraph.vision.render import render_capture
+    from gpdmgraph.track.capture import render_motion
 
     motion = _motion(data_dir, mocap, fps, frames)
-    landmarks = motion.joint_positions()[:, landmark_indices(motion.skeleton)]
-    camera = Camera.default_for(motion.root_positions, fps=motion.fps)
-    spec = FeatureSpec.fit([motion])
-    extra = {"poses": spec.encode(motion), **spec.to_arrays()}
     n = motion.n_frames
-    return render_capture(landmarks, camera, inside(data_dir, out), seed=seed,
-                          root=motion.root_positions, frames=motion.frame_numbers,
-                          source=motion.source, extra_truth=extra,
-                          progress=None if progress is None else lambda i: progress(i, n))
+    return render_motion(motion, inside(data_dir, out), seed=seed,
+                         progress=None if progress is None else lambda i: progress(i, n))
 
 
 def train(data_dir: Path, mocap: list[str], out: str, method: str = "graph",
@@ -106,26 +99,15 @@ def _reporter(report: Report, start: float, span: float, what: str):
 
 
 def make_demo(data_dir: Path, report: Report, particles: int = 1000) -> str:
-    """The bundled demo (walking protocol, graph method), made once; returns its run path
-    relative to the data folder."""
-    run = "demo/walking-graph.run.npz"
-    if (data_dir / run).is_file():
-        return run
-    walking = datasets.protocol("walking")
-    model = "demo/walking.gpdmgraph.npz"
-    if not (data_dir / model).is_file():
-        report(0.0, "training the walking graph")
-        train(data_dir, [c.name for c in walking.train], model, "graph",
-              progress=_reporter(report, 0.0, 0.6, "training"))
-    bundle = "demo/walking-test"
-    if not (data_dir / bundle / "camera.json").is_file():
-        frames = f"{walking.test.frames[0]}:{walking.test.frames[1]}"
-        render(data_dir, walking.test.name, bundle, frames=frames,
-               progress=_reporter(report, 0.6, 0.1, "rendering"))
-    track(data_dir, bundle, model, run, "graph", particles=particles,
-          progress=_reporter(report, 0.7, 0.3, "tracking"))
-    report(1.0, "demo ready")
-    return run
+    """The bundled demo (walking protocol, graph method) in ``<data>/demo``, made once by
+    :func:`gpdmgraph.demo.make_demo`; returns its run path relative to the data folder."""
+    from gpdmgraph.demo import RUN_NAME
+    from gpdmgraph.demo import make_demo as make
+
+    run = Path("demo") / RUN_NAME
+    if not (data_dir / run).is_file():
+        make(data_dir / "demo", particles=particles, progress=report)
+    return run.as_posix()
 
 
 def job_kinds(data_dir: Path) -> dict[str, JobFn]:

@@ -6,10 +6,8 @@ import argparse
 
 from gpdmgraph.cli.common import add_mocap_options, load_mocap
 from gpdmgraph.cli.output import add_json_flag, progress_callback
-from gpdmgraph.motion import landmark_indices
-from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.track.capture import render_motion
 from gpdmgraph.vision.camera import Camera
-from gpdmgraph.vision.render import render_capture
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,17 +28,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     motion = load_mocap(args.mocap, args)
-    positions = motion.joint_positions()
-    landmarks = positions[:, landmark_indices(motion.skeleton)]
-    camera = Camera.default_for(motion.root_positions, fps=motion.fps)
-    spec = FeatureSpec.fit([motion])
-    extra = {"poses": spec.encode(motion), **spec.to_arrays()}
     update, close = progress_callback(motion.n_frames, "render")
     try:
-        bundle = render_capture(landmarks, camera, args.out, seed=args.seed,
-                                root=motion.root_positions, frames=motion.frame_numbers,
-                                source=motion.source, extra_truth=extra, progress=update)
+        bundle = render_motion(motion, args.out, seed=args.seed, progress=update)
     finally:
         close()
+    camera = Camera.load(bundle / "camera.json")
     return {"frames": motion.n_frames, "width": camera.width, "height": camera.height,
             "fps": camera.fps, "bundle": str(bundle)}
