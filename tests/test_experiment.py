@@ -1,0 +1,36 @@
+"""The tracking experiment's cells run on a Dask cluster and resume without recomputing."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gpdmgraph.track.experiment import Cell, collect, run_cells, table
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None, host="127.0.0.1") as local:
+        yield local
+
+
+def test_cell_runs_on_a_dask_cluster_and_resumes(cluster, tmp_path):
+    cell = Cell("walking", "gpdm", 0)
+    results = run_cells([cell], tmp_path, particles=40, scheduler=cluster.scheduler_address)
+    assert len(results) == 1
+    result = results[0]
+    assert result["protocol"] == "walking" and result["method"] == "gpdm"
+    assert result["frames"] == 150 and result["particles"] == 40
+    assert 0.0 < result["mean_error_mm"] < 1000.0
+    path = tmp_path / "cells" / "walking-gpdm-s0.json"
+    assert json.loads(path.read_text()) == result
+    stamp = path.stat().st_mtime_ns
+    again = run_cells([cell], tmp_path, particles=40, workers=1)
+    assert again == [result] and path.stat().st_mtime_ns == stamp
+    rows, markdown = table(collect(tmp_path))
+    assert "walking" in markdown and "44.16" in markdown
+    assert rows
