@@ -2,7 +2,8 @@
 
 Run: ``python benchmarks/bench_likelihood.py [--poses 1000] [--repeats 50]``. Prints the time per
 call (median over repeats) of ``log_likelihood``, of each of its stages, and of building one
-Observation (done once per frame). Target: under 15 ms for 1000 poses on a 2-core machine.
+Observation (done once per frame), with BLAS on one thread as the filter runs it. Target:
+under 15 ms for 1000 poses on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import tempfile
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from gpdmgraph import datasets
 from gpdmgraph.motion import landmark_indices, load_motion
@@ -62,8 +64,9 @@ def main() -> None:
         f"log_likelihood, {args.poses} poses": lambda: lik.log_likelihood(poses, obs, camera,
                                                                           body, settings),
     }
-    for name, fn in rows.items():
-        print(f"{name:<36} {_median_ms(fn, args.repeats):8.2f} ms")
+    with threadpool_limits(1, user_api="blas"):  # as the particle filter runs it
+        for name, fn in rows.items():
+            print(f"{name:<36} {_median_ms(fn, args.repeats):8.2f} ms")
 
 
 if __name__ == "__main__":

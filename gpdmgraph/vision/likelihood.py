@@ -198,14 +198,16 @@ def uncovered_cost(cones: ProjectedCones, obs: Observation,
         np.stack([ux, uy, -ua - cones.length], axis=-1),
         np.stack([nx - k * ux, ny - k * uy, -na + k * ua - cones.r0], axis=-1),
         np.stack([-nx - k * ux, -ny - k * uy, na + k * ua - cones.r0], axis=-1),
-    ], axis=2).astype(np.float32)                                           # (P, 10, 4, 3)
+    ], axis=1).astype(np.float32)                                           # (P, 4, 10, 3)
     qh = np.concatenate([q.T, np.ones((1, len(q)), np.float32)]).astype(np.float32)  # (3, N)
     covered = np.empty(n_poses, np.float32)
     half = np.float32(0.5 / settings.coverage_margin_px)
     for lo in range(0, n_poses, _BLOCK):
         block = coef[lo:lo + _BLOCK]
-        g = (block.reshape(-1, 3) @ qh).reshape(len(block), 10, 4, -1)
-        margin = g.max(axis=2).min(axis=1)                                   # (B, N)
+        g = (block.reshape(-1, 3) @ qh).reshape(len(block), 4, 10, -1)
+        # sides outermost, then cones: both reductions combine whole contiguous slabs
+        margin = np.maximum(np.maximum(g[:, 0], g[:, 1]), np.maximum(g[:, 2], g[:, 3]))
+        margin = margin.min(axis=1)                                          # (B, N)
         covered[lo:lo + _BLOCK] = np.clip(0.5 - margin * half, 0.0, 1.0).mean(axis=1)
     return 1.0 - covered
 
