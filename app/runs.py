@@ -21,6 +21,7 @@ import numpy as np
 
 from gpdmgraph.errors import BundleError, InputError, RunFileError
 from gpdmgraph.gp.io import parse_header, read_npz
+from gpdmgraph.track.filter import STAGES
 
 RUN_SUFFIX = ".run.npz"
 MODEL_SUFFIX = ".gpdmgraph.npz"
@@ -28,7 +29,6 @@ RUN_FORMAT, RUN_VERSION = "gpdmgraph-run", 1
 REQUIRED = ("estimate_markers", "estimate_pose", "estimate_ground", "estimate_heading",
             "particles_space", "particles_z", "particles_weight", "jumps", "ess",
             "stage_seconds", "frame_numbers")
-STAGES = ("likelihood", "resampling", "inter-transition", "intra-transition", "mapping")
 
 
 class PathOutsideError(InputError):
