@@ -21,7 +21,7 @@ from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, Res
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
-from app.exports import markers_csv, overlay_video
+from app.exports import markers_csv, overlay_path
 from app.jobs import JobManager
 from app.runs import PathOutsideError, Registry, RunData, inside
 from app.store import MAX_LABEL, MAX_NOTE, AnnotationError, AnnotationStore
@@ -138,16 +138,24 @@ def create_app(state: AppState) -> FastAPI:
         return PlainTextResponse(markers_csv(run), media_type="text/csv", headers={
             "Content-Disposition": f'attachment; filename="{run_id}.markers.csv"'})
 
-    @app.get("/api/runs/{run_id}/export/overlay.mp4", tags=["exports"])
-    def export_overlay(run_id: str, truth: bool = True) -> FileResponse:
-        """The video with the tracked body (and the truth) drawn over it, as MP4."""
+    @app.post("/api/runs/{run_id}/export/overlay", status_code=202, tags=["exports"])
+    def start_overlay(run_id: str, truth: bool = True) -> dict:
+        """Start drawing the tracked body (and the truth) over the run's video as MP4, in the
+        background; follow the job at ``/api/jobs/{id}``, then download ``overlay.mp4``."""
         run = get_run(run_id)
         if run.bundle_path is None:
             raise HTTPException(404, f"run {run_id!r} has no capture bundle on disk")
-        out_dir = state.data_dir / "exports"
-        out_dir.mkdir(parents=True, exist_ok=True)
-        out = out_dir / f"{run_id}.overlay.mp4"
-        overlay_video(run, state.registry.video(run.bundle_path), out, truth=truth)
+        return state.jobs.start("overlay", {"run": run_id, "truth": truth}).to_dict()
+
+    @app.get("/api/runs/{run_id}/export/overlay.mp4", tags=["exports"])
+    def export_overlay(run_id: str) -> FileResponse:
+        """The overlay MP4 made by the last export job of this run (404 until there is one,
+        or when the run changed since)."""
+        run = get_run(run_id)
+        out = overlay_path(state.data_dir, run_id)
+        if not out.is_file() or out.stat().st_mtime < run.mtime:
+            raise HTTPException(404, f"no overlay video of run {run_id!r} yet: start one with "
+                                     f"POST /api/runs/{run_id}/export/overlay")
         return FileResponse(out, media_type="video/mp4", filename=out.name)
 
     # -- models and bundles -----------------------------------------------------------------

@@ -40,6 +40,11 @@ def markers_csv(run: RunData) -> str:
     return buffer.getvalue()
 
 
+def overlay_path(data_dir: Path, run_id: str) -> Path:
+    """Where a run's overlay MP4 is written (the export job) and served from (the API)."""
+    return Path(data_dir) / "exports" / f"{run_id}.overlay.mp4"
+
+
 def overlay_video(run: RunData, video: VideoFrames, out_path: Path, truth: bool = True,
                   progress: Callable[[int], None] | None = None) -> Path:
     """Write the video with the tracked body (orange) and, when asked and present, the truth

@@ -11,8 +11,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from app.exports import overlay_path, overlay_video
 from app.jobs import JobFn, Report
-from app.runs import inside
+from app.runs import Registry, inside
 from gpdmgraph import datasets
 from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
@@ -110,8 +111,9 @@ def make_demo(data_dir: Path, report: Report, particles: int = 1000) -> str:
     return run.as_posix()
 
 
-def job_kinds(data_dir: Path) -> dict[str, JobFn]:
-    """The job kinds the API offers, bound to the data folder."""
+def job_kinds(data_dir: Path, registry: Registry | None = None) -> dict[str, JobFn]:
+    """The job kinds the API offers, bound to the data folder (and its run registry)."""
+    registry = registry if registry is not None else Registry(data_dir)
 
     def render_job(params: dict, report: Report) -> dict:
         """{mocap: bundled name or file, out: bundle folder, frames?: 'A:B', fps?: 60, seed?}"""
@@ -141,8 +143,28 @@ def job_kinds(data_dir: Path) -> dict[str, JobFn]:
         """{particles?: 1000}: train the walking graph, render the test capture, track."""
         return {"run": make_demo(data_dir, report, int(params.get("particles", 1000)))}
 
+    def overlay_job(params: dict, report: Report) -> dict:
+        """{run: run id, truth?: true}: the video with the tracked body (and the truth) drawn
+        over it, as MP4 under exports/."""
+        run_id = str(params["run"])
+        try:
+            run = registry.run(run_id)
+        except KeyError:
+            raise InputError(f"unknown run {run_id!r}") from None
+        if run.bundle_path is None:
+            raise InputError(f"run {run_id!r} has no capture bundle on disk")
+        video = registry.video(run.bundle_path)
+        out = overlay_path(data_dir, run_id)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        frames = min(run.n_frames, video.n_frames)
+        overlay_video(run, video, out, truth=bool(params.get("truth", True)),
+                      progress=lambda done: report(done / frames,
+                                                   f"drawing frame {done}/{frames}"))
+        return {"run": run_id, "file": out.relative_to(data_dir).as_posix(),
+                "download": f"/api/runs/{run_id}/export/overlay.mp4"}
+
     return {"render": _checked(render_job), "train": _checked(train_job),
-            "track": _checked(track_job), "demo": demo_job}
+            "track": _checked(track_job), "demo": demo_job, "overlay": _checked(overlay_job)}
 
 
 def _checked(fn: JobFn) -> JobFn:

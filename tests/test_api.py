@@ -22,6 +22,7 @@ from gpdmgraph.graph.io import save_model
 from gpdmgraph.graph.model import learn_graph
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.track.filter import STAGES
 
 FRAMES, PARTICLES = 30, 200
 RUN_ID = "runs--small"
@@ -90,8 +91,9 @@ def test_runs_list_summary_and_frames(client: TestClient) -> None:
     err = np.linalg.norm(np.array(f9["estimate"]["markers"])
                          - np.array(f9["truth"]["markers"]), axis=1).mean()
     assert f9["error_mm"] == pytest.approx(err, rel=1e-3)
-    assert set(f9["stage_seconds"]) == {"likelihood", "resampling", "inter-transition",
-                                        "intra-transition", "mapping"}
+    assert list(f9["stage_seconds"]) == list(STAGES) == [
+        "likelihood", "resampling", "inter_transition", "intra_transition", "mapping"]
+    assert summary["stages"] == list(STAGES)
     assert "/api/runs/{run_id}/frames/{t}" in client.get("/openapi.json").json()["paths"]
 
 
@@ -248,9 +250,27 @@ def test_exports_markers_and_overlay(client: TestClient) -> None:
     rows = list(csv.reader(io.StringIO(text)))
     assert len(rows) == FRAMES + 1 and len(rows[0]) == 3 + 45 + 45
     assert rows[0][:4] == ["frame", "frame_number", "error_mm", "pelvis_x"]
-    video = client.get(f"/api/runs/{RUN_ID}/export/overlay.mp4")
+    assert client.get(f"/api/runs/{RUN_ID}/export/overlay.mp4").status_code in (200, 404)
+
+
+def test_overlay_export_runs_as_a_job_with_progress(client: TestClient, data_dir: Path) -> None:
+    (data_dir / "exports" / f"{RUN_ID}.overlay.mp4").unlink(missing_ok=True)
+    missing = client.get(f"/api/runs/{RUN_ID}/export/overlay.mp4")
+    assert missing.status_code == 404 and "POST" in missing.json()["detail"]
+    job = client.post(f"/api/runs/{RUN_ID}/export/overlay")
+    assert job.status_code == 202 and job.json()["kind"] == "overlay"
+    seen = set()
+    state = job.json()
+    while state["state"] in ("queued", "running"):
+        seen.add(round(state["progress"], 2))
+        state = client.get(f"/api/jobs/{state['id']}").json()
+    assert state["state"] == "done", state["error"]
+    assert state["progress"] == 1.0 and state["message"] == f"drawing frame {FRAMES}/{FRAMES}"
+    assert state["result"]["download"] == f"/api/runs/{RUN_ID}/export/overlay.mp4"
+    video = client.get(state["result"]["download"])
     assert video.status_code == 200 and video.headers["content-type"] == "video/mp4"
     assert len(video.content) > 10_000
+    assert client.post("/api/runs/nope/export/overlay").status_code == 404
 
 
 def test_pages_link_to_the_scene(client: TestClient) -> None:
