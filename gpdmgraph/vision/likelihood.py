@@ -18,6 +18,7 @@ precomputed maps, and one small matrix product per block of poses for the covera
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +112,7 @@ _OCCLUDERS = {0: (2, 3, 4, 5), 2: (0,), 3: (0,), 4: (0,), 5: (0,),
               6: (8, 9), 7: (8, 9), 8: (6, 7), 9: (6, 7)}
 
 
+@functools.cache
 def _occlusion_tests(samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Index arrays of the (edge point, occluder) tests: point cone, point index in its cone's
     samples, occluder cone; and the start of each tested point's run of tests (for reduceat)."""

@@ -118,10 +118,15 @@ def foreground_mask(frame_bgr: np.ndarray, background_bgr: np.ndarray,
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.close_px,) * 2)
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
     if settings.min_area_px > 0:
-        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        # every blob lies inside the mask's bounding box: label only that window
+        window = _grown_box(mask, 1)
+        if window is None:
+            return mask.astype(bool)
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask[window], connectivity=8)
         keep = stats[:, cv2.CC_STAT_AREA] >= settings.min_area_px
         keep[0] = False
-        mask = keep[labels].astype(np.uint8) if count > 1 else mask
+        if count > 1:
+            mask[window] = keep[labels]
     return mask.astype(bool)
 
 
