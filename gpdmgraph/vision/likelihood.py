@@ -18,7 +18,6 @@ precomputed maps, and one small matrix product per block of poses for the covera
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,44 +111,40 @@ _OCCLUDERS = {0: (2, 3, 4, 5), 2: (0,), 3: (0,), 4: (0,), 5: (0,),
               6: (8, 9), 7: (8, 9), 8: (6, 7), 9: (6, 7)}
 
 
-@functools.cache
-def _occlusion_tests(samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Index arrays of the (edge point, occluder) tests: point cone, point index in its cone's
-    samples, occluder cone; and the start of each tested point's run of tests (for reduceat)."""
-    cone, point, occluder = [], [], []
-    for c, occ in _OCCLUDERS.items():
-        for k in range(samples):
-            for o in occ:
-                cone.append(c)
-                point.append(k)
-                occluder.append(o)
-    cone_a, point_a, occ_a = (np.array(v, dtype=np.intp) for v in (cone, point, occluder))
-    flat = cone_a * samples + point_a
-    starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
-    return flat, occ_a, starts, flat[starts]
+def _pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The (cone, occluder) pairs of ``_OCCLUDERS`` sorted by cone: cone and occluder indices,
+    the start of each cone's run of pairs (for reduceat) and the cones that have occluders."""
+    cone = np.array([c for c, occ in _OCCLUDERS.items() for _ in occ], dtype=np.intp)
+    occluder = np.array([o for occ in _OCCLUDERS.values() for o in occ], dtype=np.intp)
+    starts = np.flatnonzero(np.r_[True, cone[1:] != cone[:-1]])
+    return cone, occluder, starts, cone[starts]
+
+
+_PAIRS = _pairs()
 
 
 def _visible(cones: ProjectedCones, depth: np.ndarray, x: np.ndarray, y: np.ndarray
              ) -> np.ndarray:
     """(P, 10 * K) float32: 1 where an edge point (x, y (P, 10, K)) is not hidden by a nearer
-    cone (per ``_OCCLUDERS``, cones' mean depths (P, 10) deciding which is nearer)."""
-    n_poses, _, k = x.shape
-    flat, occ, starts, tested = _occlusion_tests(k)
-    px = x.reshape(n_poses, -1)[:, flat]
-    py = y.reshape(n_poses, -1)[:, flat]
-    dx = px - cones.start[:, occ, 0]
-    dy = py - cones.start[:, occ, 1]
-    ux, uy = cones.axis[:, occ, 0], cones.axis[:, occ, 1]
+    cone (per ``_OCCLUDERS``, cones' mean depths (P, 10) deciding which is nearer).
+
+    Every (cone, occluder) pair tests all K points of its cone at once: (P, pairs, K) arrays,
+    with the occluder's geometry (P, pairs, 1) broadcast along the points.
+    """
+    cone, occ, starts, tested = _PAIRS
+    dx = x[:, cone] - cones.start[:, occ, 0:1]
+    dy = y[:, cone] - cones.start[:, occ, 1:2]
+    ux, uy = cones.axis[:, occ, 0:1], cones.axis[:, occ, 1:2]
     t = dx * ux + dy * uy
     s = np.abs(dx * uy - dy * ux)
-    length = cones.length[:, occ]
-    r0 = cones.r0[:, occ]
-    radius = r0 + (cones.r1[:, occ] - r0) * (t / length)
-    nearer = depth[:, occ] < depth[:, flat // k]
+    length = cones.length[:, occ, None]
+    r0 = cones.r0[:, occ, None]
+    radius = r0 + (cones.r1[:, occ, None] - r0) * (t / length)
+    nearer = (depth[:, occ] < depth[:, cone])[..., None]
     hidden = (t >= 0) & (t <= length) & (s <= radius) & nearer
-    visible = np.ones((n_poses, x.shape[1] * k), np.float32)
+    visible = np.ones(x.shape, np.float32)
     visible[:, tested] = ~np.logical_or.reduceat(hidden, starts, axis=1)
-    return visible
+    return visible.reshape(len(x), -1)
 
 
 def edge_cost(cones: ProjectedCones, obs: Observation, settings: LikelihoodSettings) -> np.ndarray:
