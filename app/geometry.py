@@ -20,6 +20,7 @@ from gpdmgraph.vision.camera import Camera
 
 TRACKED_RGB = (230, 120, 30)
 TRUTH_RGB = (40, 170, 90)
+PICKED_RGB = (60, 110, 230)
 
 
 def cones_mesh(body: BodyModel, markers: np.ndarray, sections: int = 12,
@@ -110,8 +111,10 @@ class Islands:
 
     @classmethod
     def fit(cls, latents: list[np.ndarray], size: float = 0.8, gap: float = 0.4,
-            anchor: tuple[float, float, float] = (0.0, 2.4, -2.0)) -> Islands:
-        """Islands for spaces whose latent points (N_k, d) are given, laid out along x."""
+            anchor: tuple[float, float, float] = (0.0, 2.4, -2.0),
+            axis: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> Islands:
+        """Islands for spaces whose latent points (N_k, d) are given, laid out in a row along
+        ``axis`` centred on ``anchor``."""
         k = len(latents)
         centers, scales = [], []
         for z in latents:
@@ -119,9 +122,10 @@ class Islands:
             lo, hi = z.min(axis=0), z.max(axis=0)
             centers.append(0.5 * (lo + hi))
             scales.append(size / max(float((hi - lo).max()), 1e-9))
-        x = (np.arange(k) - 0.5 * (k - 1)) * (size + gap)
-        origins = np.column_stack([x, np.full(k, anchor[1]), np.full(k, anchor[2])])
-        origins[:, 0] += anchor[0]
+        step = (np.arange(k) - 0.5 * (k - 1)) * (size + gap)
+        direction = np.asarray(axis, dtype=np.float64)
+        direction = direction / max(np.linalg.norm(direction), 1e-12)
+        origins = np.asarray(anchor, dtype=np.float64) + step[:, None] * direction
         return cls(np.array(centers), np.array(scales), origins)
 
     def to_scene(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:

@@ -1,10 +1,18 @@
-"""The viser 3D scene of one run at one frame.
+"""The viser 3D scene of one run at one frame, for one browser tab (or for every tab).
+
+A :class:`SceneView` draws into one *target*: a connected client (``viser.ClientHandle``, the
+app's normal case, so every tab has its own time cursor, run and layers) or the whole server
+(``viser.ViserServer``, for scripts and benchmarks). Both offer ``scene``, ``atomic()`` and
+``flush()``.
 
 Built once per run (:meth:`SceneView.set_run`): ground grid, the two bodies, the camera frustum,
 one island per latent space with its learned trajectory (a spline) and candidates (markers), the
 graph's links between islands. Per frame (:meth:`SceneView.show_frame`) only what changes is
-sent: the bodies' vertices, the frustum's video frame, the particle cloud, the lit links and the
-2D overlay. viser calls back on a thread pool, so every change goes through one lock.
+sent: the bodies' vertices, the frustum's video frame, the particle cloud, the lit links, the
+estimate's recent trail in latent space and the 2D overlay. Clicking an island picks the latent
+point or particle nearest the click ray and shows its decoded pose as a third body
+(:meth:`SceneView.pick_ray`). viser calls back on a thread pool, so every change goes through
+one lock.
 
 Scene units are metres (the library's millimetres / 1000), Y up, ground y = 0.
 """
@@ -19,7 +27,15 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from app.geometry import TRACKED_RGB, TRUTH_RGB, Islands, cones_mesh, draw_bodies, weight_colors
+from app.geometry import (
+    PICKED_RGB,
+    TRACKED_RGB,
+    TRUTH_RGB,
+    Islands,
+    cones_mesh,
+    draw_bodies,
+    weight_colors,
+)
 from app.runs import Registry, RunData, VideoFrames
 from gpdmgraph.errors import InputError
 from gpdmgraph.vision.body import BodyModel
@@ -27,7 +43,10 @@ from gpdmgraph.vision.camera import Camera
 
 MM = 1e-3
 PREVIEW_WIDTH = 320
-LAYERS = ("tracked", "truth", "camera", "latent", "particles", "links")
+LAYERS = ("tracked", "truth", "camera", "latent", "particles", "links", "trail")
+TRAIL_FRAMES = 20
+VIEWS = ("body", "latent", "camera")
+LIT_RGB = (255, 90, 20)
 
 
 @dataclass
@@ -39,6 +58,31 @@ class ModelLayout:
     candidates: list[tuple[int, np.ndarray]]
     links: list[tuple[int, int]]
     from_model: bool
+    model: object | None = None
+    """The loaded model (decodes latent points to poses), when it could be read."""
+
+
+@dataclass
+class Pick:
+    """A latent point the user clicked: where it is and the pose it decodes to."""
+
+    space: int
+    index: int
+    kind: str                 # "training frame" or "particle"
+    z: np.ndarray             # (d,)
+    pose: np.ndarray | None   # (D,) decoded pose vector, None without a model
+    markers: np.ndarray | None  # (15, 3) mm, placed beside the tracked body
+
+    def describe(self) -> str:
+        return f"space {self.space}, {self.kind} {self.index}"
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """Where the 3D view looks from (scene metres): ``position`` looking at ``look_at``."""
+
+    position: tuple[float, float, float]
+    look_at: tuple[float, float, float]
 
 
 def model_layout(run: RunData) -> ModelLayout:
@@ -70,14 +114,44 @@ def _layout_from_model(run: RunData) -> ModelLayout:
         for k, z in zip(found.space, found.latent, strict=True):
             candidates.append((int(k), np.asarray(z)))
             links.update((int(j), int(k)) for j in range(model.n_spaces) if j != k)
-    return ModelLayout(trajectories, candidates, sorted(links), from_model=True)
+    return ModelLayout(trajectories, candidates, sorted(links), from_model=True, model=model)
+
+
+def best_particles(run: RunData) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame the highest-weight particle's space (T,) and latent point (T, d): the
+    estimate's place in latent space (its pose is the run's estimate pose)."""
+    a = run.arrays
+    best = np.argmax(a["particles_weight"], axis=1)
+    rows = np.arange(run.n_frames)
+    return a["particles_space"][rows, best].astype(np.intp), a["particles_z"][rows, best]
+
+
+def nearest_to_ray(points: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> int:
+    """Index of the point (N, 3) nearest the ray (points behind the origin count as far)."""
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / max(np.linalg.norm(d), 1e-12)
+    rel = np.asarray(points, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
+    along = rel @ d
+    dist = np.linalg.norm(rel - along[:, None] * d, axis=1)
+    return int(np.argmin(np.where(along > 0, dist, np.inf)))
+
+
+def _shifted(eye: np.ndarray, target: np.ndarray, fraction: float = 0.2) -> CameraView:
+    """A view from ``eye`` with ``target`` moved left of the middle of the picture, out from
+    under the GUI panel on the right: eye and look-at slide right by ``fraction`` of the
+    viewing distance."""
+    sight = target - eye
+    right = np.cross(sight, (0.0, 1.0, 0.0))
+    right = right / max(np.linalg.norm(right), 1e-9)
+    shift = right * fraction * float(np.linalg.norm(sight))
+    return CameraView(tuple(eye + shift), tuple(target + shift))
 
 
 class SceneView:
     """The scene for the selected run; ``show_frame(t)`` moves everything to frame t."""
 
-    def __init__(self, server: viser.ViserServer, registry: Registry):
-        self.server = server
+    def __init__(self, target: viser.ViserServer | viser.ClientHandle, registry: Registry):
+        self.target = target
         self.registry = registry
         self.lock = threading.RLock()
         self.run: RunData | None = None
@@ -89,14 +163,25 @@ class SceneView:
         self.islands: Islands | None = None
         self.layout: ModelLayout | None = None
         self.overlay_image: np.ndarray | None = None
+        self.views: dict[str, CameraView] = {}
+        self.picked: Pick | None = None
+        self._pending_view: CameraView | None = None
+        self._camera_hooked = False
+        self._best_points: np.ndarray | None = None
+        self._best_space: np.ndarray | None = None
         self._handles: dict[str, object] = {}
         self._latent_static: list = []
         self._listeners: list = []
-        server.scene.set_up_direction("+y")
+        self._pick_listeners: list = []
+        target.scene.set_up_direction("+y")
 
     def on_frame(self, callback) -> None:
         """Call ``callback(t)`` after every frame change (the GUI updates its numbers)."""
         self._listeners.append(callback)
+
+    def on_pick(self, callback) -> None:
+        """Call ``callback(pick)`` after the user picked a latent point (or cleared, None)."""
+        self._pick_listeners.append(callback)
 
     # -- building -------------------------------------------------------------------------
 
@@ -116,13 +201,14 @@ class SceneView:
                 except InputError:
                     self.video = None
             self.layout = model_layout(run)
+            self.picked = None
             self._build(run)
             self.frame = -1
             self.show_frame(0)
             return run
 
     def _build(self, run: RunData) -> None:
-        scene = self.server.scene
+        scene = self.target.scene
         scene.reset()
         self._handles.clear()
         self._latent_static.clear()
@@ -138,29 +224,85 @@ class SceneView:
                                              flat_shading=False)
         h["truth"] = scene.add_mesh_simple("/truth", zero, faces, color=TRUTH_RGB, opacity=0.35,
                                            visible=run.truth is not None)
+        h["picked"] = scene.add_mesh_simple("/picked", zero, faces, color=PICKED_RGB,
+                                            opacity=0.8, visible=False)
+        h["picked_label"] = scene.add_label("/picked/label", "", visible=False)
         if self.camera is not None:
             cam = self.camera
             fov = 2.0 * np.arctan2(cam.height / 2.0, cam.K[1, 1])
             h["camera"] = scene.add_camera_frustum(
-                "/camera", fov=float(fov), aspect=cam.width / cam.height, scale=0.6,
+                "/camera", fov=float(fov), aspect=cam.width / cam.height, scale=0.35,
                 color=(60, 60, 60), wxyz=vtf.SO3.from_matrix(cam.R.T).wxyz,
                 position=cam.center * MM, image=self._preview(0), format="jpeg")
-        self._build_latent(run, mid)
-        target = np.array([mid[0], 1.4, mid[1]])
-        eye = (self.camera.center * MM if self.camera is not None
-               else target + (4.0, 1.0, 4.0))
-        eye = target + 1.3 * (eye - target) + (0.0, 1.2, 0.0)
-        self.server.initial_camera.position = tuple(eye)
-        self.server.initial_camera.look_at = tuple(target)
-        for client in self.server.get_clients().values():
-            client.camera.position = tuple(eye)
-            client.camera.look_at = tuple(target)
+        body, forward, right = self._frame_axes(mid)
+        self._build_latent(run, body + forward * 1.2 + (0.0, 1.7, 0.0), right)
+        self.views = self._camera_views(body, forward)
+        self.set_view("body")
 
-    def _build_latent(self, run: RunData, mid: np.ndarray) -> None:
-        scene = self.server.scene
+    def _frame_axes(self, mid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The body's middle (scene metres) and the video camera's horizontal forward and
+        right directions (+z and +x without a camera)."""
+        body = np.array([mid[0], 0.9, mid[1]])
+        if self.camera is None:
+            return body, np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
+        forward = body - self.camera.center * MM
+        forward[1] = 0.0
+        forward /= max(np.linalg.norm(forward), 1e-9)
+        right = np.cross(forward, (0.0, 1.0, 0.0))
+        return body, forward, right
+
+    def _camera_views(self, body: np.ndarray, forward: np.ndarray) -> dict[str, CameraView]:
+        """The three framings: the body in front of its latent islands from 35 degrees off the
+        video camera's axis (so the frustum stands aside instead of hiding the body), the
+        islands close up from the front, and the video camera's own view."""
+        islands = self.islands.origins.mean(axis=0)
+        width = float(np.linalg.norm(self.islands.origins[-1] - self.islands.origins[0])) + 0.9
+        angle = np.radians(35.0)
+        c, s = np.cos(angle), np.sin(angle)
+        back = -np.array([c * forward[0] + s * forward[2], 0.0, -s * forward[0] + c * forward[2]])
+        target = body + 0.45 * (islands - body)
+        body_view = _shifted(target + back * (1.6 + 0.9 * width) + (0.0, 0.8, 0.0), target)
+        latent_view = _shifted(islands - forward * (0.5 + 0.8 * width) + (0.0, 0.35, 0.0),
+                               islands)
+        views = {"body": body_view, "latent": latent_view}
+        if self.camera is not None:
+            eye = self.camera.center * MM
+            views["camera"] = CameraView(tuple(eye), tuple(eye + self.camera.R[2] * 4.0))
+        return views
+
+    def set_view(self, name: str) -> CameraView | None:
+        """Point this tab's 3D camera at one of :data:`VIEWS` (the whole server's initial
+        camera when the target is the server). Returns the view, None when not available."""
+        view = self.views.get(name)
+        if view is None:
+            return None
+        if not isinstance(self.target, viser.ClientHandle):
+            self.target.initial_camera.position = view.position
+            self.target.initial_camera.look_at = view.look_at
+            return view
+        camera = self.target.camera
+        if camera._state.update_timestamp == 0.0:  # the browser has not reported its camera yet
+            self._pending_view = view
+            if not self._camera_hooked:
+                self._camera_hooked = True
+                camera.on_update(lambda _: self._apply_pending_view())
+            return view
+        camera.position = view.position
+        camera.look_at = view.look_at
+        return view
+
+    def _apply_pending_view(self) -> None:
+        view, self._pending_view = self._pending_view, None
+        if view is not None:
+            self.target.camera.position = view.position
+            self.target.camera.look_at = view.look_at
+
+    def _build_latent(self, run: RunData, anchor: np.ndarray, row: np.ndarray) -> None:
+        """The islands in a row along ``row`` centred on ``anchor`` (behind and above the body
+        as the video camera sees it)."""
+        scene = self.target.scene
         layout = self.layout
-        self.islands = Islands.fit(layout.trajectories, anchor=(float(mid[0]), 2.6,
-                                                                float(mid[1]) - 1.0))
+        self.islands = Islands.fit(layout.trajectories, anchor=tuple(anchor), axis=tuple(row))
         isl = self.islands
         h = self._handles
         static = self._latent_static
@@ -171,9 +313,12 @@ class SceneView:
                     f"/latent/space{k}/trajectory", pts, color=(90, 90, 160), thickness=0.006))
             static.append(scene.add_label(f"/latent/space{k}/label", f"space {k}",
                                           position=tuple(isl.origins[k] + (0.0, 0.5, 0.0))))
-            static.append(scene.add_box(f"/latent/space{k}/box", color=(180, 180, 200),
-                                        dimensions=(0.9,) * 3, position=tuple(isl.origins[k]),
-                                        wireframe=True))
+            box = scene.add_box(f"/latent/space{k}/box", color=(180, 180, 200),
+                                dimensions=(0.9,) * 3, position=tuple(isl.origins[k]),
+                                wireframe=True)
+            box.on_click(lambda event, k=k: self.pick_ray(k, event.ray_origin,
+                                                          event.ray_direction))
+            static.append(box)
         if layout.candidates:
             spaces = np.array([c[0] for c in layout.candidates])
             cz = np.stack([c[1] for c in layout.candidates])
@@ -181,21 +326,40 @@ class SceneView:
                 "/latent/candidates", isl.to_scene(spaces, cz), colors=(200, 40, 160),
                 point_size=0.03, point_shape="diamond"))
         h["links"] = scene.add_line_segments("/links/all", self._link_points(layout.links),
-                                             colors=(150, 150, 150), thickness=0.004,
+                                             colors=(130, 130, 150), thickness=0.006,
                                              visible=bool(layout.links))
         h["lit"] = scene.add_line_segments("/links/lit", self._link_points([(0, 0)]),
-                                           colors=(255, 90, 20), thickness=0.02, visible=False)
+                                           colors=(255, 90, 20), thickness=0.016, visible=False)
         p = run.n_particles
         h["particles"] = scene.add_point_cloud(
             "/latent/particles", np.zeros((p, 3), np.float32), colors=np.zeros((p, 3), np.uint8),
-            point_size=0.018, point_shape="circle")
+            point_size=0.026, point_shape="circle")
+        self._best_space, best_z = best_particles(run)
+        self._best_points = isl.to_scene(self._best_space, best_z)
+        h["trail"] = scene.add_line_segments("/latent/trail", np.zeros((1, 2, 3), np.float32),
+                                             colors=TRACKED_RGB, thickness=0.012, visible=False)
+        h["picked_point"] = scene.add_icosphere("/latent/picked", radius=0.03, color=PICKED_RGB,
+                                                visible=False)
 
     def _link_points(self, links: list[tuple[int, int]]) -> np.ndarray:
+        """(2L, 2, 3) segments drawing each link a -> b as an arch from the top of island a to
+        the top of island b (the islands stand in a row, so straight lines would overlap);
+        a -> b and b -> a arch on opposite sides of the row."""
         if not links:
             links = [(0, 0)]
-        src = self.islands.origins[[a for a, _ in links]]
-        dst = self.islands.origins[[b for _, b in links]]
-        return np.stack([src, dst], axis=1).astype(np.float32)
+        a = np.array([i for i, _ in links])
+        b = np.array([j for _, j in links])
+        top = np.array([0.0, 0.45, 0.0])
+        src = self.islands.origins[a] + top
+        dst = self.islands.origins[b] + top
+        span = np.linalg.norm(dst - src, axis=1, keepdims=True)
+        row = self.islands.origins[-1] - self.islands.origins[0]
+        depth = np.cross(row, (0.0, 1.0, 0.0))
+        depth = depth / max(np.linalg.norm(depth), 1e-9)
+        side = np.where(a < b, 1.0, -1.0)[:, None] * 0.12 * depth
+        mid = 0.5 * (src + dst) + (0.0, 1.0, 0.0) * (0.15 + 0.2 * span) + side
+        return np.concatenate([np.stack([src, mid], 1), np.stack([mid, dst], 1)]
+                              ).astype(np.float32)
 
     def _preview(self, t: int) -> np.ndarray:
         """The video frame t at preview size (RGB), or a grey frame without a video."""
@@ -219,7 +383,7 @@ class SceneView:
             h = self._handles
             a = run.arrays
             estimate = a["estimate_markers"][t]
-            with self.server.atomic():
+            with self.target.atomic():
                 h["tracked"].vertices = cones_mesh(self.body, estimate)[0]
                 h["tracked"].visible = self.visible["tracked"]
                 if run.truth is not None:
@@ -231,9 +395,10 @@ class SceneView:
                     h["camera"].visible = self.visible["camera"]
                 self.overlay_image = self._overlay(preview, t)
                 self._show_particles(run, t)
+                self._show_trail(t)
             for callback in self._listeners:
                 callback(t)
-        self.server.flush()
+        self.target.flush()
 
     def _overlay(self, preview: np.ndarray, t: int) -> np.ndarray:
         if self.camera is None:
@@ -258,13 +423,42 @@ class SceneView:
         jumps = a["jumps"][t]
         src, dst = np.nonzero(jumps * (1 - np.eye(len(jumps), dtype=jumps.dtype)))
         if len(src) and self.visible["links"]:
-            h["lit"].points = self._link_points(list(zip(src.tolist(), dst.tolist(),
-                                                         strict=True)))
-            h["lit"].colors = np.broadcast_to(np.array([255, 90, 20], np.uint8),
-                                              (len(src), 2, 3)).copy()
-            h["lit"].visible = True
+            self._replace_lines("lit", self._link_points(list(zip(src.tolist(), dst.tolist(),
+                                                                  strict=True))),
+                                LIT_RGB, 0.016)
         else:
             h["lit"].visible = False
+
+    def _replace_lines(self, key: str, points: np.ndarray, colors, thickness: float) -> None:
+        """Redraw a line-segment node with new segments by replacing it: the viser client
+        draws updated per-vertex colours of an existing node white."""
+        node = self._handles[key]
+        name = node.name
+        node.remove()
+        self._handles[key] = self.target.scene.add_line_segments(
+            name, points, colors=colors, thickness=thickness)
+
+    def trail_segments(self, t: int) -> np.ndarray:
+        """(S, 2, 3) scene segments joining the estimate's latent points over the last
+        :data:`TRAIL_FRAMES` frames up to t, within a space (a jump breaks the trail)."""
+        lo = max(0, t - TRAIL_FRAMES)
+        pts = self._best_points[lo:t + 1]
+        same = self._best_space[lo:t] == self._best_space[lo + 1:t + 1]
+        return np.stack([pts[:-1][same], pts[1:][same]], axis=1)
+
+    def _show_trail(self, t: int) -> None:
+        trail = self._handles["trail"]
+        segments = self.trail_segments(t)
+        on = self.visible["trail"] and self.visible["latent"] and len(segments) > 0
+        if on:
+            n = len(segments)
+            fade = np.linspace(0.25, 1.0, n)[:, None, None]
+            light = np.array([235, 190, 150], np.float64)
+            colors = light + (np.array(TRACKED_RGB, np.float64) - light) * fade
+            self._replace_lines("trail", segments,
+                                np.broadcast_to(colors, (n, 2, 3)).astype(np.uint8), 0.012)
+        else:
+            trail.visible = False
 
     def set_layer(self, layer: str, on: bool) -> None:
         """Show or hide one layer (names in :data:`LAYERS`) and redraw the frame."""
@@ -277,6 +471,74 @@ class SceneView:
             frame = self.frame
         self.show_frame(frame)
 
+    # -- picking ----------------------------------------------------------------------------
+
+    def pick_ray(self, space: int, origin, direction) -> Pick:
+        """Pick, in island ``space``, the learned latent point or current particle nearest the
+        click ray, and show its decoded pose beside the tracked body."""
+        with self.lock:
+            run, t = self.run, self.frame
+            traj = self.layout.trajectories[space]
+            mask = run.arrays["particles_space"][t] == space
+            z_particles = run.arrays["particles_z"][t][mask]
+            z_all = np.concatenate([traj, z_particles]) if len(z_particles) else traj
+            points = self.islands.to_scene(np.full(len(z_all), space), z_all)
+            i = nearest_to_ray(points, np.asarray(origin), np.asarray(direction))
+            if i < len(traj):
+                kind, index = "training frame", i
+            else:
+                kind, index = "particle", int(np.flatnonzero(mask)[i - len(traj)])
+            return self.pick(space, z_all[i], kind, index)
+
+    def pick(self, space: int, z: np.ndarray, kind: str = "latent point", index: int = -1) -> Pick:
+        """Show the pose latent point z (d,) of ``space`` decodes to, as a third body placed
+        one metre to the side of the tracked body at the current frame."""
+        with self.lock:
+            run, t = self.run, self.frame
+            z = np.asarray(z, dtype=np.float64).reshape(-1)
+            model = self.layout.model
+            pose = markers = None
+            if model is not None:
+                pose = np.asarray(model.decode(np.array([space]), z[None]))[0]
+                ground = run.arrays["estimate_ground"][t] + self._side_offset_mm()
+                markers = model.spec.markers(pose[None], ground[None],
+                                             np.array([run.arrays["estimate_heading"][t]]))[0]
+            self.picked = Pick(space, index, kind, z, pose, markers)
+            h = self._handles
+            with self.target.atomic():
+                h["picked_point"].position = tuple(self.islands.to_scene(np.array([space]),
+                                                                          z[None])[0])
+                h["picked_point"].visible = True
+                if markers is not None:
+                    h["picked"].vertices = cones_mesh(self.body, markers)[0]
+                    h["picked"].visible = True
+                    h["picked_label"].text = "picked: " + self.picked.describe()
+                    h["picked_label"].position = tuple(markers[2] * MM + (0.0, 0.35, 0.0))
+                    h["picked_label"].visible = True
+            picked = self.picked
+        self.target.flush()
+        for callback in self._pick_listeners:
+            callback(picked)
+        return picked
+
+    def clear_pick(self) -> None:
+        with self.lock:
+            self.picked = None
+            for name in ("picked", "picked_label", "picked_point"):
+                self._handles[name].visible = False
+        self.target.flush()
+        for callback in self._pick_listeners:
+            callback(None)
+
+    def _side_offset_mm(self) -> np.ndarray:
+        """(2,) ground offset (mm) of one metre to the right as the video camera sees it."""
+        if self.camera is None:
+            return np.array([1000.0, 0.0])
+        right = self.camera.R[0, [0, 2]]
+        return 1000.0 * right / max(np.linalg.norm(right), 1e-9)
+
+    # -- live filter ------------------------------------------------------------------------
+
     def show_live(self, frame: int, space: np.ndarray, z: np.ndarray, weights: np.ndarray,
                   markers: np.ndarray) -> None:
         """Draw the live filter's particles after a stage, and its best particle's body, over
@@ -284,8 +546,8 @@ class SceneView:
         self.show_frame(frame)
         with self.lock:
             h = self._handles
-            with self.server.atomic():
+            with self.target.atomic():
                 h["particles"].points = self.islands.to_scene(space, z)
                 h["particles"].colors = weight_colors(weights)
                 h["tracked"].vertices = cones_mesh(self.body, markers[int(np.argmax(weights))])[0]
-        self.server.flush()
+        self.target.flush()

@@ -1,11 +1,15 @@
 """One process, two servers: FastAPI (uvicorn) for the REST API and pages, viser for the scene.
 
 viser is not an ASGI app, so it runs beside uvicorn on its own port and threads; both share the
-data folder, the run registry and the annotation store. Both bind to 127.0.0.1 unless told.
+data folder, the run registry, the annotation store and the jobs. Both bind to 127.0.0.1 unless
+told. Every browser tab that opens the scene gets its own :class:`Session` (its own scene and
+GUI on viser's per-client handles: time cursor, run, layers, picked pose, live filter), built
+when it connects and dropped when it leaves.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -21,6 +25,17 @@ from app.pipeline import job_kinds
 from app.runs import Registry
 from app.scene import SceneView
 from app.store import AnnotationStore
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Session:
+    """One browser tab's scene and controls."""
+
+    client: viser.ClientHandle
+    scene: SceneView
+    gui: Gui
 
 DEFAULT_HOST = "127.0.0.1"
 
@@ -40,9 +55,10 @@ class AppServer:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.registry = Registry(self.data_dir, self.runs)
         self.store = AnnotationStore(self.data_dir / "annotations.sqlite")
-        self.jobs = JobManager(job_kinds(self.data_dir))
+        self.jobs = JobManager(job_kinds(self.data_dir, self.registry))
         self.viser: viser.ViserServer | None = None
-        self.gui: Gui | None = None
+        self.sessions: dict[int, Session] = {}
+        self._sessions_lock = threading.Lock()
         self._uvicorn: uvicorn.Server | None = None
         self._thread: threading.Thread | None = None
 
@@ -59,8 +75,9 @@ class AppServer:
         self.viser = viser.ViserServer(host=self.host, port=self.viser_port or self.port + 1,
                                        verbose=False)
         self.viser_port = self.viser.get_port()
-        self.scene = SceneView(self.viser, self.registry)
-        self.gui = Gui(self.viser, self.scene, self.registry, self.store)
+        self.viser.scene.set_up_direction("+y")
+        self.viser.on_client_connect(self._connect)
+        self.viser.on_client_disconnect(self._disconnect)
         state = AppState(self.data_dir, self.registry, self.store, self.jobs,
                          scene_url=self.scene_url)
         config = uvicorn.Config(create_app(state), host=self.host, port=self.port,
@@ -76,6 +93,33 @@ class AppServer:
             time.sleep(0.05)
         return self
 
+    def _connect(self, client: viser.ClientHandle) -> None:
+        scene = SceneView(client, self.registry)
+        gui = Gui(client, scene, self.registry, self.store, jobs=self.jobs,
+                  start_export=self.start_overlay_export)
+        with self._sessions_lock:
+            self.sessions[client.client_id] = Session(client, scene, gui)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._sessions_lock:
+            session = self.sessions.pop(client.client_id, None)
+        if session is not None:
+            session.gui.close()
+
+    def start_overlay_export(self, run_id: str) -> str:
+        """Start the overlay MP4 export of a run as a background job; returns the job id."""
+        return self.jobs.start("overlay", {"run": run_id}).id
+
+    def session(self, timeout_s: float = 20.0) -> Session:
+        """The first connected tab's session (waits for one; for tests and scripts)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._sessions_lock:
+                if self.sessions:
+                    return next(iter(self.sessions.values()))
+            time.sleep(0.05)
+        raise TimeoutError("no browser tab connected to the scene")
+
     def wait(self) -> None:
         """Block until interrupted (Ctrl-C)."""
         try:
@@ -85,8 +129,10 @@ class AppServer:
             pass
 
     def stop(self) -> None:
-        if self.gui is not None:
-            self.gui.close()
+        with self._sessions_lock:
+            sessions, self.sessions = list(self.sessions.values()), {}
+        for session in sessions:
+            session.gui.close()
         if self._uvicorn is not None:
             self._uvicorn.should_exit = True
         if self._thread is not None:

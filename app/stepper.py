@@ -1,8 +1,12 @@
 """Step-through mode: the particle filter run live on a run's capture, one stage at a time.
 
 The filter is rebuilt from the run's own model, capture bundle, method and settings, so each
-stage (likelihood, resampling, inter-transition, intra-transition, mapping) can be watched
-redrawing the particles in the latent islands.
+stage (the filter's :data:`~gpdmgraph.track.filter.STAGES`: likelihood, resampling,
+inter_transition, intra_transition, mapping) can be watched redrawing the particles in the
+latent islands. It starts from the capture's true first pose, or, for a capture without truth,
+from a pose the user picks: a training frame of the model or a clicked latent point. The root
+(ground position, heading) of a picked pose is fitted to the first frame's true markers, or to
+the run's own first estimate without truth.
 """
 
 from __future__ import annotations
@@ -25,16 +29,45 @@ class LiveStepper:
         self.filter = None
         self.bundle = None
         self.run_id: str | None = None
+        self.started_from = ""
         self.last: dict | None = None
 
-    def start(self, run: RunData, seed: int = 0) -> dict:
-        """A fresh filter initialised at frame 0 of the run's capture."""
-        from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+    def training_poses(self, run: RunData) -> tuple[np.ndarray, list[str]] | None:
+        """Every training frame's pose vector (N, D) of the run's model with a label each
+        ("space k, frame i"), or None without a readable model."""
+        layout = self.scene.layout if self.scene.run is run else None
+        model = None if layout is None else layout.model
+        if model is None:
+            return None
+        poses, labels = [], []
+        for k, g in enumerate(model.gpdms):
+            y = np.asarray(g.Y_, dtype=np.float64)
+            poses.append(y)
+            labels += [f"space {k}, frame {i}" for i in range(len(y))]
+        return np.concatenate(poses), labels
+
+    def start(self, run: RunData, seed: int = 0, pose: np.ndarray | None = None,
+              training_frame: int | None = None) -> dict:
+        """A fresh filter initialised at frame 0 of the run's capture, from the capture's true
+        first pose, a given pose vector (D,), or the model's training frame (global index)."""
+        from gpdmgraph.track.filter import FilterSettings, ParticleFilter, fit_root
         from gpdmgraph.track.session import make_dynamics
         from gpdmgraph.vision.bundle import CaptureBundle
 
         if run.bundle_path is None:
             raise InputError(f"run {run.id!r} has no capture bundle on disk to track live")
+        started_from = "the true first pose"
+        if training_frame is not None:
+            training = self.training_poses(run)
+            if training is None:
+                raise InputError(f"run {run.id!r} has no readable model to take a pose from")
+            if not 0 <= training_frame < len(training[1]):
+                raise InputError(f"training frame {training_frame} is outside "
+                                 f"0..{len(training[1]) - 1}")
+            pose = training[0][training_frame]
+            started_from = f"training pose ({training[1][training_frame]})"
+        elif pose is not None:
+            started_from = "the picked pose"
         with self.lock:
             self.close()
             bundle = CaptureBundle.open(run.bundle_path)
@@ -44,29 +77,50 @@ class LiveStepper:
                 settings = FilterSettings.from_dict(run.header.get("settings") or {})
                 self.filter = ParticleFilter(dynamics, bundle, bundle.camera, settings=settings,
                                              rng=np.random.default_rng(seed))
-                state = self.filter.init()
+                root = None
+                if pose is not None:
+                    pose = np.asarray(pose, dtype=np.float64)
+                    at_origin = dynamics.spec.markers(pose[None], np.zeros((1, 2)),
+                                                      np.zeros(1))[0]
+                    first = run.truth[0] if run.truth is not None else \
+                        run.arrays["estimate_markers"][0]
+                    root = fit_root(at_origin, first)
+                state = self.filter.init(pose=pose, root=root)
             except BaseException:
                 bundle.close()
+                self.filter = None
                 raise
             self.bundle = bundle
             self.run_id = run.id
-            self.last = {"frame": 0, "stage": "init", "ms": 0.0}
+            self.started_from = started_from
+            self.last = self._info(0, "init", 0.0, state)
         self.scene.show_live(0, state.space, state.z, state.weights, state.markers)
         return self.last
 
+    def _info(self, frame: int, stage: str, seconds: float, state) -> dict:
+        w = state.weights
+        return {"frame": frame, "stage": stage, "ms": 1000.0 * seconds,
+                "start": self.started_from, "ess": float(1.0 / np.sum(w * w))}
+
     def next_stage(self) -> dict:
-        """Run the next stage and redraw; returns {frame, stage, ms}."""
+        """Run the next stage and redraw; returns {frame, stage, ms, start, ess}."""
         with self.lock:
             if self.filter is None:
                 raise InputError("start the live filter first")
             if self.filter.done:
                 raise InputError("the live filter has tracked every frame")
             result = self.filter.step_stage()
-            self.last = {"frame": result.frame, "stage": result.stage,
-                         "ms": 1000.0 * result.seconds}
+            self.last = self._info(result.frame, result.stage, result.seconds, result.state)
             state = result.state
         self.scene.show_live(result.frame, state.space, state.z, state.weights, state.markers)
         return self.last
+
+    def finish_frame(self) -> dict:
+        """Run the stages left in the current frame (all five from a frame's start)."""
+        info = self.next_stage()
+        while info["stage"] != "mapping":
+            info = self.next_stage()
+        return info
 
     def close(self) -> None:
         if self.bundle is not None:

@@ -1,8 +1,10 @@
 """Time from a frame change to the scene update being sent, at 1000 particles (target < 50 ms).
 
 Builds a small real run (rendered 60-frame capture of the test walk, a briefly trained graph,
-tracked with 1000 particles) in a temporary folder, opens it in a viser server with a connected
-scene, and times ``SceneView.show_frame`` (all handle updates, the 2D overlay, the flush).
+tracked with 1000 particles) in a temporary folder, opens it in a viser server with the scene
+and one tab's GUI, and times a frame change: ``SceneView.show_frame`` (bodies, frustum video,
+particles, lit links, latent trail, 2D overlay, flush) plus the GUI's per-frame updates (numbers,
+joint angles, overlay image, weight histogram, ESS and error cursors).
 
     python benchmarks/bench_app.py
 """
@@ -17,8 +19,10 @@ import numpy as np
 import viser
 
 from app import pipeline
+from app.gui import Gui
 from app.runs import Registry
 from app.scene import SceneView
+from app.store import AnnotationStore
 from gpdmgraph import datasets
 from gpdmgraph.graph.io import save_model
 from gpdmgraph.graph.model import learn_graph
@@ -38,8 +42,9 @@ def main() -> None:
         pipeline.track(data, "bundles/b", "models/m.gpdmgraph.npz", "runs/r.run.npz", "graph",
                        particles=1000)
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-        view = SceneView(server, Registry(data))
-        view.set_run("runs--r")
+        registry = Registry(data)
+        view = SceneView(server, registry)
+        gui = Gui(server, view, registry, AnnotationStore(data / "a.sqlite"))
         for t in range(60):  # warm the video frame cache
             view.show_frame(t)
         times = []
@@ -47,10 +52,12 @@ def main() -> None:
             start = time.perf_counter()
             view.show_frame(int(t))
             times.append(time.perf_counter() - start)
+        gui.close()
         server.stop()
     ms = 1000 * np.array(times)
-    print(f"frame change -> scene update sent, 1000 particles: median {np.median(ms):.2f} ms, "
-          f"p95 {np.percentile(ms, 95):.2f} ms, max {ms.max():.2f} ms (target < 50 ms)")
+    print(f"frame change -> scene and GUI updates sent, 1000 particles: "
+          f"median {np.median(ms):.2f} ms, p95 {np.percentile(ms, 95):.2f} ms, "
+          f"max {ms.max():.2f} ms (target < 50 ms)")
 
 
 if __name__ == "__main__":

@@ -10,10 +10,15 @@ import pytest
 import viser
 from test_api import RUN_ID, make_small_run
 
+from app.angles import JOINTS, angles_table, joint_angles
 from app.geometry import Islands, cone_polygons, cones_mesh, weight_colors
+from app.gui import Gui
+from app.plots import degenerate_frames, weight_histogram
 from app.runs import Registry
-from app.scene import SceneView, model_layout
+from app.scene import TRAIL_FRAMES, SceneView, best_particles, model_layout, nearest_to_ray
 from app.stepper import LiveStepper
+from app.store import AnnotationStore
+from gpdmgraph.track.filter import STAGES
 from gpdmgraph.vision.body import BodyModel
 
 
@@ -92,10 +97,11 @@ def test_live_filter_steps_one_stage_at_a_time(scene: SceneView) -> None:
     assert first["stage"] == "init"
     before = scene._handles["particles"].colors.copy()
     stages = [stepper.next_stage()["stage"] for _ in range(5)]
-    assert stages == ["likelihood", "resampling", "inter_transition", "intra_transition",
-                      "mapping"]
-    assert stepper.next_stage() == {"frame": 1, "stage": "likelihood",
-                                    "ms": pytest.approx(stepper.last["ms"])}
+    assert stages == list(STAGES)
+    info = stepper.next_stage()
+    assert (info["frame"], info["stage"], info["start"]) == (1, "likelihood",
+                                                             "the true first pose")
+    assert 1.0 <= info["ess"] <= scene.run.n_particles
     assert not np.array_equal(scene._handles["particles"].colors, before)
     stepper.close()
 
@@ -109,3 +115,142 @@ def test_unreadable_model_falls_back_to_the_run(scene: SceneView, tmp_path: Path
     finally:
         run.model_path = saved
     assert not layout.from_model and len(layout.trajectories) == run.n_spaces
+
+
+def test_trail_follows_the_best_particle(scene: SceneView) -> None:
+    space, z = best_particles(scene.run)
+    t = 25
+    best = int(np.argmax(scene.run.arrays["particles_weight"][t]))
+    assert space[t] == scene.run.arrays["particles_space"][t, best]
+    np.testing.assert_array_equal(z[t], scene.run.arrays["particles_z"][t, best])
+    segments = scene.trail_segments(t)
+    same = int(np.sum(space[t - TRAIL_FRAMES:t] == space[t - TRAIL_FRAMES + 1:t + 1]))
+    assert segments.shape == (same, 2, 3)
+    end = scene.islands.to_scene(space[t:t + 1], z[t:t + 1])[0]
+    if space[t - 1] == space[t]:
+        np.testing.assert_allclose(segments[-1, 1], end, atol=1e-6)
+    assert scene.trail_segments(0).shape == (0, 2, 3)
+    scene.show_frame(t)
+    assert scene._handles["trail"].visible == (same > 0)
+
+
+def test_click_ray_picks_a_training_point_and_decodes_its_pose(scene: SceneView) -> None:
+    scene.show_frame(5)
+    model = scene.layout.model
+    k, i = 1, 7
+    z = scene.layout.trajectories[k][i]
+    target = scene.islands.to_scene(np.array([k]), z[None])[0]
+    origin = target + np.array([0.0, 0.0, 3.0])
+    picked = scene.pick_ray(k, origin, target - origin)
+    assert (picked.space, picked.kind, picked.index) == (k, "training frame", i)
+    np.testing.assert_allclose(picked.pose, model.gpdms[k].pose_mean(z[None])[0])
+    a = scene.run.arrays
+    at = model.spec.markers(picked.pose[None], a["estimate_ground"][5][None],
+                            a["estimate_heading"][5:6])[0]
+    offset = picked.markers[:, [0, 2]] - at[:, [0, 2]]
+    np.testing.assert_allclose(np.linalg.norm(offset, axis=1), 1000.0, rtol=1e-6)
+    np.testing.assert_allclose(picked.markers[:, 1], at[:, 1])
+    assert scene._handles["picked"].visible is True
+    scene.clear_pick()
+    assert scene._handles["picked"].visible is False and scene.picked is None
+
+
+def test_click_ray_picks_a_particle(scene: SceneView) -> None:
+    scene.show_frame(3)
+    a = scene.run.arrays
+    j = int(np.argmax(a["particles_weight"][3]))
+    k = int(a["particles_space"][3, j])
+    target = scene.islands.to_scene(np.array([k]), a["particles_z"][3, j][None])[0]
+    origin = target + np.array([0.3, 0.2, 2.0])
+    picked = scene.pick_ray(k, origin, target - origin)
+    assert picked.kind == "particle" and picked.index == j
+    assert nearest_to_ray(np.array([[0, 0, -1.0], [0, 0.1, 1.0]]), np.zeros(3),
+                          np.array([0, 0, 1.0])) == 1
+    scene.clear_pick()
+
+
+def test_joint_angles_of_a_known_pose() -> None:
+    m = np.zeros((15, 3))
+    names = ("pelvis", "thorax", "head", "lshoulder", "lelbow", "lwrist", "rshoulder",
+             "relbow", "rwrist", "lhip", "lknee", "lankle", "rhip", "rknee", "rankle")
+    p = dict(zip(names, range(15), strict=True))
+    # facing +z, left is +x; left leg: thigh 90 deg forward, shank straight down (knee 90)
+    m[p["pelvis"]] = (0, 1000, 0)
+    m[p["thorax"]] = (0, 1500, 0)
+    m[p["lhip"]], m[p["rhip"]] = (100, 1000, 0), (-100, 1000, 0)
+    m[p["lknee"]], m[p["lankle"]] = (100, 1000, 400), (100, 600, 400)
+    m[p["rknee"]], m[p["rankle"]] = (-100, 600, -50), (-100, 200, -50)
+    m[p["lshoulder"]], m[p["rshoulder"]] = (200, 1500, 0), (-200, 1500, 0)
+    m[p["lelbow"]], m[p["lwrist"]] = (200, 1200, 0), (200, 1200, 300)
+    m[p["relbow"]], m[p["rwrist"]] = (-200, 1500 - 300 * np.cos(0.5), -300 * np.sin(0.5)), \
+        (-200, 1000, -300)
+    angles = joint_angles(m[None])[0]
+    hip, knee, shoulder, elbow = (JOINTS.index(j) for j in ("hip", "knee", "shoulder", "elbow"))
+    assert angles[hip, 0] == pytest.approx(90.0) and angles[knee, 0] == pytest.approx(90.0)
+    assert angles[hip, 1] == pytest.approx(-np.degrees(np.arctan2(50, 400)))
+    assert angles[knee, 1] == pytest.approx(np.degrees(np.arctan2(50, 400)))
+    assert angles[shoulder, 0] == pytest.approx(0.0, abs=1e-9)
+    assert angles[elbow, 0] == pytest.approx(90.0)
+    assert angles[shoulder, 1] == pytest.approx(-np.degrees(0.5))
+    table = angles_table(angles, angles)
+    assert "| knee flexion | 90° | 7° | 90° | 7° |" in table
+
+
+def test_weight_histogram_and_degenerate_frames() -> None:
+    w = np.array([0.5, 0.25, 0.25, 0.0])
+    x, y = weight_histogram(w, bins=4)
+    assert x.shape == (10,) and y.shape == (10,)
+    assert y.sum() == pytest.approx(2 * len(w))
+    assert x[0] == -3.0 and x[-1] == pytest.approx(np.log10(4))
+    assert y[1] == 1  # the zero weight lands in the first bin
+    assert degenerate_frames(np.array([10.0, 60.0, 49.9]), 100).tolist() == [True, False, True]
+
+
+def test_gui_drives_one_scene(scene: SceneView, tmp_path: Path) -> None:
+    server = scene.target
+    gui = Gui(server, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
+    try:
+        run = scene.run
+        gui.jump.value = 7
+        gui.go_to(3)
+        assert scene.frame == 3
+        gui._transport("N ▶")
+        assert scene.frame == 10
+        gui._transport("◀ 1")
+        assert scene.frame == 9
+        assert "| knee flexion |" in gui.angles.content and "truth L" in gui.angles.content
+        x, y = weight_histogram(run.arrays["particles_weight"][9])
+        np.testing.assert_array_equal(gui.hist.data[1], y)
+        assert np.nanmax(gui.ess_plot.data[3]) == pytest.approx(run.arrays["ess"][9])
+        gui.loop_range.value = (5, 8)
+        assert [gui.next_play_frame(t) for t in (5, 7, 8, 20)] == [6, 8, 5, 5]
+        gui.loop.value = False
+        assert gui.next_play_frame(8) == 9 and gui.next_play_frame(run.n_frames - 1) is None
+        gui.live_init.value = "training frame"
+        gui.live_frame.value = 12
+        info = gui.live(None, "start")
+        assert info["start"].startswith("training pose (space ")
+        assert gui.live(None, "frame")["stage"] == "mapping"
+    finally:
+        gui.close()
+
+
+def test_live_filter_from_a_training_pose_without_truth(scene: SceneView) -> None:
+    stepper = LiveStepper(scene)
+    poses, labels = stepper.training_poses(scene.run)
+    model = scene.layout.model
+    assert poses.shape == (sum(len(g.Y_) for g in model.gpdms), model.spec.dim)
+    assert labels[0] == "space 0, frame 0"
+    saved = scene.run.arrays.pop("truth_markers")
+    try:
+        info = stepper.start(scene.run, training_frame=len(labels) - 1)
+        assert info["start"] == f"training pose ({labels[-1]})"
+        first = stepper.filter.state.markers.mean(axis=0)
+        estimate = scene.run.arrays["estimate_markers"][0]
+        assert np.abs(first[0, [0, 2]] - estimate[0, [0, 2]]).max() < 150.0
+        assert stepper.finish_frame()["frame"] == 0
+        with pytest.raises(Exception, match="outside"):
+            stepper.start(scene.run, training_frame=len(labels))
+    finally:
+        scene.run.arrays["truth_markers"] = saved
+        stepper.close()

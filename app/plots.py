@@ -1,0 +1,27 @@
+"""Data for the particle-filter plots (uPlot series): the weight histogram of one frame and the
+ESS over time with the frames where the weights had degenerated marked."""
+
+from __future__ import annotations
+
+import numpy as np
+
+HIST_BINS = 24
+
+
+def weight_histogram(weights: np.ndarray, bins: int = HIST_BINS) -> tuple[np.ndarray, np.ndarray]:
+    """A stair-step outline (x, y) of the histogram of log10(P * w) (0 = the uniform weight
+    1/P), from -3 to log10(P); weights below 10^-3 / P land in the first bin."""
+    w = np.asarray(weights, dtype=np.float64)
+    p = max(len(w), 1)
+    top = max(np.log10(p), 0.5)
+    x = np.clip(np.log10(np.maximum(w * p, 1e-12)), -3.0, top)
+    counts, edges = np.histogram(x, bins=bins, range=(-3.0, top))
+    xs = np.repeat(edges, 2)
+    ys = np.concatenate([[0.0], np.repeat(counts.astype(np.float64), 2), [0.0]])
+    return xs, ys
+
+
+def degenerate_frames(ess: np.ndarray, n_particles: int, fraction: float = 0.5) -> np.ndarray:
+    """Boolean (T,) frames whose ESS fell below ``fraction`` of the particles (where an
+    adaptive filter would resample; this filter resamples every frame)."""
+    return np.asarray(ess, dtype=np.float64) < fraction * n_particles
