@@ -1,5 +1,6 @@
-"""The app in headless Chromium (Debian's, driven by Playwright): scrub, toggle, step the live
-filter, annotate, restart; takes the docs/ screenshots of the three uses."""
+"""The app in headless Chromium (Debian's, driven by Playwright): two tabs with their own time
+cursors, click a latent island to see its pose, toggle layers, step the live filter, read joint
+angles, annotate, restart; takes the docs/ screenshots of the three uses."""
 
 from __future__ import annotations
 
@@ -45,11 +46,52 @@ def _checkbox(page, label: str):
     return row.locator("input[type=checkbox]").first
 
 
+def _input(page, label: str):
+    """The text/number input in the GUI row labelled ``label``."""
+    row = page.locator("div", has=page.get_by_text(label, exact=True)).filter(
+        has=page.locator("input")).last
+    return row.locator("input").first
+
+
 def _wait_text(page, text: str, timeout_s: float = 15.0) -> None:
     page.get_by_text(text).first.wait_for(timeout=timeout_s * 1000)
 
 
-def test_scrub_toggle_step_annotate_restart(tmp_path: Path) -> None:
+def _dismiss_software_webgl_toast(page) -> None:
+    """Close viser's "Software WebGL rendering detected" notice (SwiftShader has no GPU)."""
+    toast = page.locator("#webgl-software-rendering")
+    try:
+        toast.locator("button").first.click(timeout=5000)
+        toast.wait_for(state="detached", timeout=5000)
+    except Exception:  # the notice did not appear (a GPU renderer): nothing to close
+        pass
+
+
+def _until(condition, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return condition()
+
+
+def _screen_point(session, point: np.ndarray, width: int, height: int) -> tuple[float, float]:
+    """Pixel of a scene point (metres) as the tab's camera (OpenCV convention) shows it."""
+    import viser.transforms as vtf
+
+    camera = session.client.camera
+    rotation = vtf.SO3(np.asarray(camera.wxyz)).as_matrix()
+    local = rotation.T @ (np.asarray(point) - np.asarray(camera.position))
+    focal = 0.5 * height / np.tan(0.5 * camera.fov)
+    return (width / 2 + focal * local[0] / local[2], height / 2 + focal * local[1] / local[2])
+
+
+def _tab(page, name: str) -> None:
+    page.get_by_role("tab", name=name).click()
+    page.mouse.move(200, 850)
+    time.sleep(0.8)
+
+
+def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
     if shutil.which(CHROMIUM) is None and not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} is missing: install Debian's chromium (apt-get install chromium)")
     from playwright.sync_api import sync_playwright
@@ -57,58 +99,97 @@ def test_scrub_toggle_step_annotate_restart(tmp_path: Path) -> None:
     make_small_run(tmp_path)
     port = _free_port()
     server = AppServer(tmp_path, port=port, viser_port=_free_port()).start()
+    width, height = 1400, 1000
     try:
         assert server.host == "127.0.0.1"
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page = browser.new_page(viewport={"width": width, "height": height})
             page.goto(server.url)
             _wait_text(page, RUN_ID)
             assert page.locator("a.scene").get_attribute("href") == server.scene_url
             page.goto(server.scene_url)
             page.locator("canvas").first.wait_for(timeout=20000)
-            _wait_text(page, "frame")
             _wait_text(page, "0 / 29")
-            time.sleep(2.0)
-            spread0 = _canvas_spread(page)
-            assert spread0 > 5.0, "the 3D canvas is blank"
-            page.screenshot(path=str(DOCS / "screenshot_latent.png"))
+            _dismiss_software_webgl_toast(page)
+            other = browser.new_page(viewport={"width": 900, "height": 700})
+            other.goto(server.scene_url)
+            _wait_text(other, "0 / 29")
+            assert _until(lambda: len(server.sessions) == 2)
+            mine, theirs = (server.sessions[k] for k in sorted(server.sessions))
+            time.sleep(1.5)
+            assert _canvas_spread(page) > 5.0, "the 3D canvas is blank"
             shot0 = page.locator("canvas").first.screenshot()
             numbers0 = page.get_by_text("of 200").first.inner_text()
 
-            page.mouse.click(300, 600)
+            # one tab's cursor moves, the other's stays
+            page.mouse.click(300, 700)
             for _ in range(2):
                 page.keyboard.press("Shift+.")
             page.keyboard.press(".")
-            time.sleep(1.5)
-            assert server.scene.frame == 21, f"keys moved to frame {server.scene.frame}"
+            assert _until(lambda: mine.scene.frame == 21), f"keys moved to {mine.scene.frame}"
             _wait_text(page, "21 / 29")
+            assert theirs.scene.frame == 0 and other.get_by_text("0 / 29").count() > 0
             assert page.get_by_text("of 200").first.inner_text() != numbers0
+            time.sleep(0.5)
             assert page.locator("canvas").first.screenshot() != shot0
+            other.close()
+            assert _until(lambda: len(server.sessions) == 1)
 
-            _checkbox(page, "Ground truth").dispatch_event("click")
-            deadline = time.monotonic() + 10
-            while server.scene.visible["truth"] and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert server.scene._handles["truth"].visible is False
-            _checkbox(page, "Ground truth").dispatch_event("click")
-            page.get_by_text("2D view (coach)").first.scroll_into_view_if_needed()
+            # latent inspection: frame the islands, click one, see the decoded pose
+            page.get_by_role("button", name="latent", exact=True).click()
+            assert _until(lambda: np.allclose(mine.client.camera.look_at,
+                                              mine.scene.views["latent"].look_at, atol=1e-3))
+            time.sleep(1.5)  # the browser animates the camera move
+            scene = mine.scene
+            k = 0
+            traj = scene.layout.trajectories[k]
+            i = len(traj) // 2
+            point = scene.islands.to_scene(np.array([k]), traj[i:i + 1])[0]
+            page.mouse.click(*_screen_point(mine, point, width, height))
+            assert _until(lambda: scene.picked is not None), "clicking the island picked nothing"
+            assert scene.picked.space == k and scene.picked.markers is not None
+            _wait_text(page, f"space {k},")
+            page.mouse.move(200, 950)
             time.sleep(1.0)
-            page.screenshot(path=str(DOCS / "screenshot_coach.png"))
+            page.screenshot(path=str(DOCS / "screenshot_latent.png"))
 
+            _checkbox(page, "Ground truth").dispatch_event("click")
+            assert _until(lambda: not scene.visible["truth"])
+            assert scene._handles["truth"].visible is False
+            _checkbox(page, "Ground truth").dispatch_event("click")
+            assert _until(lambda: scene.visible["truth"])
+
+            # step-through: the filter tab, live filter two stages in
+            _tab(page, "Filter")
             page.get_by_text("Start live filter").first.dispatch_event("click")
             _wait_text(page, "stage init", 30)
             page.get_by_text("Next stage").first.dispatch_event("click")
             _wait_text(page, "stage likelihood", 30)
             page.get_by_text("Next stage").first.dispatch_event("click")
             _wait_text(page, "stage resampling", 30)
-            time.sleep(1.0)
+            page.get_by_role("button", name="body", exact=True).click()
+            page.mouse.move(200, 950)
+            time.sleep(1.2)
             page.screenshot(path=str(DOCS / "screenshot_stepthrough.png"))
 
+            # coach: go to a frame by number, joint angles and the 2D overlay next to the body
+            scene.clear_pick()
+            goto = _input(page, "Go to frame")
+            goto.fill("12")
+            goto.press("Enter")
+            assert _until(lambda: scene.frame == 12), f"go to frame moved to {scene.frame}"
+            _tab(page, "Coach")
+            _wait_text(page, "joint angles, frame 12")
+            assert page.get_by_text("knee flexion").count() > 0
+            page.get_by_role("button", name="body", exact=True).click()
+            page.mouse.move(200, 950)
+            time.sleep(1.2)
+            page.screenshot(path=str(DOCS / "screenshot_coach.png"))
+
+            _tab(page, "Notes")
             page.get_by_text("Add at cursor").first.dispatch_event("click")
-            deadline = time.monotonic() + 10
-            while not server.store.list(RUN_ID) and time.monotonic() < deadline:
-                time.sleep(0.05)
+            assert _until(lambda: bool(server.store.list(RUN_ID)))
             browser.close()
     finally:
         server.stop()
@@ -119,4 +200,4 @@ def test_scrub_toggle_step_annotate_restart(tmp_path: Path) -> None:
     finally:
         restarted.stop()
     assert len(items) == 1 and items[0]["label"] == "tracking lost"
-    assert items[0]["frame"] == 0 or items[0]["frame"] == 21
+    assert items[0]["frame"] == 12
