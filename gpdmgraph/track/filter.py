@@ -38,6 +38,7 @@ from gpdmgraph.track.resample import (
 )
 from gpdmgraph.vision.body import BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle, Truth
+from gpdmgraph.vision.calibrate import calibrate_body
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.likelihood import LikelihoodSettings, log_likelihood
 from gpdmgraph.vision.observe import Observation, ObserveSettings
@@ -52,7 +53,7 @@ class FilterSettings:
 
     particles: int = 1000
     """P, the number of particles (the same for every method)."""
-    ground_noise_mm: float = 8.0
+    ground_noise_mm: float = 10.0
     """Standard deviation (mm) of the per-frame Gaussian diffusion of each particle's ground
     position (x and z), on top of the move by the decoded velocity."""
     heading_noise_rad: float = 0.01
@@ -154,7 +155,8 @@ class ParticleFilter:
     ``observations`` is an opened :class:`CaptureBundle` (frames read one by one) or a sequence
     of :class:`Observation`. ``truth_markers`` (T, 15, 3), ``truth_poses`` (T, D) and
     ``truth_root`` are taken from the bundle's truth when it has one. ``body`` defaults to the
-    cones scaled to the initial pose's skeleton.
+    cones scaled to the initial pose's skeleton and fitted to the first frame
+    (:func:`~gpdmgraph.vision.calibrate.calibrate_body`).
     """
 
     def __init__(self, model: DynamicsModel, observations: CaptureBundle | Sequence[Observation],
@@ -206,8 +208,10 @@ class ParticleFilter:
         if root is None:
             root = self._truth_root(pose)
         if self.body is None:
-            marks = self.spec.markers(pose[None], np.zeros((1, 2)), np.zeros(1))
-            self.body = BodyModel.from_markers(marks)
+            marks = self.spec.markers(pose[None], np.array([[root.x, root.z]]),
+                                      np.array([root.heading]))
+            self.body = calibrate_body(BodyModel.from_markers(marks), marks[0],
+                                       self._observation_at(0), self.camera, s.likelihood)
         n = s.particles
         space, z = self.model.initial_particles(pose, n, self.rng)
         ground = np.array([root.x, root.z]) + self.rng.normal(0.0, s.init_ground_noise_mm, (n, 2))
@@ -314,9 +318,12 @@ class ParticleFilter:
 
     # ---- the five stages ------------------------------------------------------------------
     def _observation(self) -> Observation:
+        return self._observation_at(self.frame)
+
+    def _observation_at(self, frame: int) -> Observation:
         if isinstance(self.observations, CaptureBundle):
-            return self.observations.observation(self.frame, self.settings.observe)
-        return self.observations[self.frame]
+            return self.observations.observation(frame, self.settings.observe)
+        return self.observations[frame]
 
     def _log_likelihood(self, observation: Observation) -> np.ndarray:
         ll = log_likelihood(self._state["markers"], observation, self.camera, self.body,

@@ -36,9 +36,11 @@ RADIUS_FRACTIONS = np.array([
 
 @dataclass(frozen=True)
 class BodyModel:
-    """Cone radii (10, 2) in mm: column 0 at the cone's start marker, column 1 at its end."""
+    """Cone radii (10, 2) in mm (column 0 at the cone's start marker, column 1 at its end), and
+    the height of the soles below the ankle markers (mm), where the feet meet the floor."""
 
     radii: np.ndarray
+    sole_mm: float = 60.0
 
     def __post_init__(self) -> None:
         radii = np.asarray(self.radii, dtype=np.float64)
@@ -53,6 +55,11 @@ class BodyModel:
         lengths = np.median(segment_lengths(markers), axis=0)
         # left and right limbs share one size, as one person's do
         return cls(RADIUS_FRACTIONS * _symmetric(lengths)[:, None])
+
+    def scaled(self, radius_scale: float = 1.0, sole_mm: float | None = None) -> BodyModel:
+        """The same body with every radius times ``radius_scale`` (and another sole height)."""
+        return BodyModel(self.radii * radius_scale,
+                         self.sole_mm if sole_mm is None else float(sole_mm))
 
     def cones(self, markers: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(starts (..., 10, 3), ends (..., 10, 3), r0 (10,), r1 (10,)) for markers (..., 15, 3)."""

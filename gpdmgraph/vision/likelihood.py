@@ -45,6 +45,11 @@ class LikelihoodSettings:
     """Rows of points filling each cone's projection, along its axis."""
     fill_across: int = 3
     """Points per row filling each cone's projection, across its axis."""
+    ground_weight: float = 12.0
+    """Log-likelihood per unit of ground-contact cost (how far, as a share of
+    ``ground_cap_px``, the nearer sole lies from where the silhouette meets the floor)."""
+    ground_cap_px: float = 20.0
+    """Sole-to-floor-contact distance (px) at which the ground-contact cost saturates."""
     coverage_margin_px: float = 2.0
     """Width (px) of the soft boundary in the coverage test: a foreground point this far inside
     a cone counts fully covered, this far outside not at all."""
@@ -209,14 +214,35 @@ def uncovered_cost(cones: ProjectedCones, obs: Observation,
     return 1.0 - covered
 
 
+def ground_cost(markers: np.ndarray, obs: Observation, camera: Camera, body: BodyModel,
+                settings: LikelihoodSettings) -> np.ndarray:
+    """(P,) ground-contact cost in [0, 1]: the depth cue of a monocular view.
+
+    The point ``body.sole_mm`` below each ankle marker is projected and its distance to the
+    nearest floor-contact pixel of the silhouette (the bottom of the feet) read off the
+    observation's distance map; the cost is the nearer foot's distance as a share of
+    ``ground_cap_px`` (one foot may be in the air). Moving the body along the camera's depth
+    axis moves its soles up or down the image while its outline hardly changes, so this term
+    pins the depth that the silhouette and edge terms leave nearly free.
+    """
+    m = np.asarray(markers, dtype=np.float32).reshape(-1, 15, 3)
+    soles = m[:, [11, 14]].copy()
+    soles[..., 1] -= np.float32(body.sole_mm)
+    pix = camera.project(soles)                                             # (P, 2, 2)
+    distance = _gather(obs.floor_px, pix[..., 0], pix[..., 1])
+    cap = np.float32(settings.ground_cap_px)
+    return (np.minimum(distance, cap) / cap).min(axis=1)
+
+
 def likelihood_terms(markers: np.ndarray, observation: Observation, camera: Camera,
                      body: BodyModel, settings: LikelihoodSettings = LikelihoodSettings()
                      ) -> dict[str, np.ndarray]:
-    """The three costs (P,) each in [0, 1]: ``edge``, ``outside`` and ``uncovered``."""
+    """The four costs (P,) each in [0, 1]: ``edge``, ``outside``, ``uncovered``, ``ground``."""
     cones = project_cones(markers, camera, body)
     return {"edge": edge_cost(cones, observation, settings),
             "outside": outside_cost(cones, observation, settings),
-            "uncovered": uncovered_cost(cones, observation, settings)}
+            "uncovered": uncovered_cost(cones, observation, settings),
+            "ground": ground_cost(markers, observation, camera, body, settings)}
 
 
 def log_likelihood(markers: np.ndarray, observation: Observation, camera: Camera,
@@ -226,5 +252,6 @@ def log_likelihood(markers: np.ndarray, observation: Observation, camera: Camera
     terms = likelihood_terms(markers, observation, camera, body, settings)
     total = (settings.edge_weight * terms["edge"].astype(np.float64)
              + settings.outside_weight * terms["outside"]
-             + settings.uncovered_weight * terms["uncovered"])
+             + settings.uncovered_weight * terms["uncovered"]
+             + settings.ground_weight * terms["ground"])
     return -total

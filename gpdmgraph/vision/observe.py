@@ -58,6 +58,8 @@ class Observation:
             image land there).
         fg_points: (N, 2) float32 pixel coordinates (x, y) of a grid sample of the foreground.
         fg_area: number of foreground pixels.
+        floor_px: (H + 2, W + 2) float32 distance (px) to the nearest pixel where the
+            silhouette meets the floor (see :func:`floor_distance`), padded like the others.
     """
 
     foreground: np.ndarray
@@ -66,6 +68,7 @@ class Observation:
     edges_padded: np.ndarray = field(repr=False)
     fg_points: np.ndarray = field(repr=False)
     fg_area: int = 0
+    floor_px: np.ndarray = field(default=None, repr=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -94,7 +97,29 @@ class Observation:
         return cls(foreground=foreground, edges=edges,
                    fg_soft=_padded_blur(foreground.astype(np.float32), settings.fg_blur_sigma),
                    edges_padded=_padded_blur(edges, 0.0),
-                   fg_points=grid_sample(foreground, settings.fg_samples), fg_area=area)
+                   fg_points=grid_sample(foreground, settings.fg_samples), fg_area=area,
+                   floor_px=floor_distance(foreground))
+
+
+def floor_distance(foreground: np.ndarray, band_px: int = 40) -> np.ndarray:
+    """(H + 2, W + 2) float32 distance (px) to the nearest floor-contact pixel, zero-padded.
+
+    Floor-contact pixels are each column's lowest foreground pixel, kept where it lies within
+    ``band_px`` rows of the silhouette's very bottom (the feet, not the crotch between them).
+    A distance map is continuous in the image, so a projected sole sliding sideways off a shoe
+    costs gradually more rather than in a jump.
+    """
+    height, width = foreground.shape
+    contact = np.ones((height, width), np.uint8)
+    has = foreground.any(axis=0)
+    if has.any():
+        rows = height - 1 - np.argmax(foreground[::-1], axis=0)
+        keep = has & (rows >= rows[has].max() - band_px)
+        contact[rows[keep], np.flatnonzero(keep)] = 0
+        distance = cv2.distanceTransform(contact, cv2.DIST_L2, 3)
+    else:
+        distance = np.full((height, width), np.float32(height + width))
+    return np.pad(distance.astype(np.float32), 1, constant_values=np.float32(height + width))
 
 
 def foreground_mask(frame_bgr: np.ndarray, background_bgr: np.ndarray,
