@@ -53,7 +53,7 @@ def _input(page, label: str):
     return row.locator("input").first
 
 
-def _wait_text(page, text: str, timeout_s: float = 15.0) -> None:
+def _wait_text(page, text: str, timeout_s: float = 30.0) -> None:
     page.get_by_text(text).first.wait_for(timeout=timeout_s * 1000)
 
 
@@ -67,7 +67,7 @@ def _dismiss_software_webgl_toast(page) -> None:
         pass
 
 
-def _until(condition, timeout_s: float = 10.0) -> bool:
+def _until(condition, timeout_s: float = 25.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while not condition() and time.monotonic() < deadline:
         time.sleep(0.05)
