@@ -101,25 +101,29 @@ class Observation:
                    floor_px=floor_distance(foreground))
 
 
-def floor_distance(foreground: np.ndarray, band_px: int = 40) -> np.ndarray:
+def floor_distance(foreground: np.ndarray, band_px: int = 40, reach_px: int = 64) -> np.ndarray:
     """(H + 2, W + 2) float32 distance (px) to the nearest floor-contact pixel, zero-padded.
 
     Floor-contact pixels are each column's lowest foreground pixel, kept where it lies within
     ``band_px`` rows of the silhouette's very bottom (the feet, not the crotch between them).
     A distance map is continuous in the image, so a projected sole sliding sideways off a shoe
-    costs gradually more rather than in a jump.
+    costs gradually more rather than in a jump. Only rows within ``reach_px`` above the contact
+    band are computed (the likelihood caps the distance well below that); the rest read as far.
     """
     height, width = foreground.shape
-    contact = np.ones((height, width), np.uint8)
+    far = np.float32(height + width)
+    distance = np.full((height + 2, width + 2), far, np.float32)
     has = foreground.any(axis=0)
-    if has.any():
-        rows = height - 1 - np.argmax(foreground[::-1], axis=0)
-        keep = has & (rows >= rows[has].max() - band_px)
-        contact[rows[keep], np.flatnonzero(keep)] = 0
-        distance = cv2.distanceTransform(contact, cv2.DIST_L2, 3)
-    else:
-        distance = np.full((height, width), np.float32(height + width))
-    return np.pad(distance.astype(np.float32), 1, constant_values=np.float32(height + width))
+    if not has.any():
+        return distance
+    rows = height - 1 - np.argmax(foreground[::-1], axis=0)
+    bottom = int(rows[has].max())
+    keep = has & (rows >= bottom - band_px)
+    top = max(0, bottom - band_px - reach_px)
+    contact = np.ones((height - top, width), np.uint8)
+    contact[rows[keep] - top, np.flatnonzero(keep)] = 0
+    distance[1 + top:1 + height, 1:1 + width] = cv2.distanceTransform(contact, cv2.DIST_L2, 3)
+    return distance
 
 
 def foreground_mask(frame_bgr: np.ndarray, background_bgr: np.ndarray,
