@@ -59,7 +59,7 @@ class TransitionSettings:
     """Std of the noise added to a landing latent point, as a fraction of the destination
     space's latent spread (the std of its training latent points)."""
 
-    dynamics_noise: float = 1.0
+    dynamics_noise: float = 3.0
     """Intra-transition noise variance as a multiple of the GPDM's predictive variance."""
 
     init_noise: float = 0.05
