@@ -18,6 +18,7 @@ from gpdmgraph import datasets
 from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.motion.motion import parse_frames
 
 
 def _motion(data_dir: Path, mocap: str, fps: float, frames: str | None) -> Motion:
@@ -26,13 +27,7 @@ def _motion(data_dir: Path, mocap: str, fps: float, frames: str | None) -> Motio
         motion = datasets.load(mocap, fps=fps)
     else:
         motion = load_motion(inside(data_dir, mocap)).resample(fps)
-    if frames:
-        try:
-            first, last = (int(v) for v in str(frames).split(":"))
-        except ValueError:
-            raise InputError(f"frames must be 'A:B' (1-based, inclusive), got {frames!r}") from None
-        motion = motion.select(first, last)
-    return motion
+    return parse_frames(str(frames) if frames else None, motion)
 
 
 def render(data_dir: Path, mocap: str, out: str, frames: str | None = None, fps: float = 60.0,
