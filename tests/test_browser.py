@@ -59,9 +59,9 @@ def _wait_text(page, text: str, timeout_s: float = 30.0) -> None:
 
 def _dismiss_software_webgl_toast(page) -> None:
     """Close viser's "Software WebGL rendering detected" notice (SwiftShader has no GPU)."""
-    toast = page.locator("#webgl-software-rendering")
+    toast = page.get_by_role("alert").filter(has_text="Software WebGL rendering detected")
     try:
-        toast.locator("button").first.click(timeout=5000)
+        toast.get_by_role("button").first.click(timeout=5000)
         toast.wait_for(state="detached", timeout=5000)
     except Exception:  # the notice did not appear (a GPU renderer): nothing to close
         pass
