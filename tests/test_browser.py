@@ -4,6 +4,7 @@ angles, annotate, restart; takes the docs/ screenshots of the three uses."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import time
@@ -20,6 +21,9 @@ CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
 DOCS = Path(__file__).resolve().parent.parent / "docs"
+UPDATE_DOCS = os.environ.get("GPDMGRAPH_UPDATE_SCREENSHOTS") == "1"
+"""With GPDMGRAPH_UPDATE_SCREENSHOTS=1 the screenshots replace the README's in docs/; otherwise
+they go to the test's temporary folder, so a test run leaves the checkout unchanged."""
 
 pytestmark = pytest.mark.browser
 
@@ -97,6 +101,7 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
     from playwright.sync_api import sync_playwright
 
     make_small_run(tmp_path)
+    shots = DOCS if UPDATE_DOCS else tmp_path
     port = _free_port()
     server = AppServer(tmp_path, port=port, viser_port=_free_port()).start()
     width, height = 1400, 1000
@@ -152,13 +157,14 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             _wait_text(page, f"space {k},")
             page.mouse.move(200, 950)
             time.sleep(1.0)
-            page.screenshot(path=str(DOCS / "screenshot_latent.png"))
+            page.screenshot(path=str(shots / "screenshot_latent.png"))
 
             _checkbox(page, "Ground truth").dispatch_event("click")
-            assert _until(lambda: not scene.visible["truth"])
-            assert scene._handles["truth"].visible is False
+            # the GUI callback runs on viser's thread pool: wait for the flag and the node
+            assert _until(lambda: not scene.visible["truth"]
+                          and scene._handles["truth"].visible is False)
             _checkbox(page, "Ground truth").dispatch_event("click")
-            assert _until(lambda: scene.visible["truth"])
+            assert _until(lambda: scene.visible["truth"] and scene._handles["truth"].visible)
 
             # step-through: the filter tab, live filter two stages in
             _tab(page, "Filter")
@@ -171,7 +177,7 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             page.get_by_role("button", name="body", exact=True).click()
             page.mouse.move(200, 950)
             time.sleep(1.2)
-            page.screenshot(path=str(DOCS / "screenshot_stepthrough.png"))
+            page.screenshot(path=str(shots / "screenshot_stepthrough.png"))
 
             # coach: go to a frame by number, joint angles and the 2D overlay next to the body
             scene.clear_pick()
@@ -185,7 +191,7 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             page.get_by_role("button", name="body", exact=True).click()
             page.mouse.move(200, 950)
             time.sleep(1.2)
-            page.screenshot(path=str(DOCS / "screenshot_coach.png"))
+            page.screenshot(path=str(shots / "screenshot_coach.png"))
 
             _tab(page, "Notes")
             page.get_by_text("Add at cursor").first.dispatch_event("click")
