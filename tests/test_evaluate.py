@@ -35,7 +35,8 @@ def test_shapes_are_checked():
 
 def test_evaluate_run_reports_mean_median_and_per_frame():
     result = evaluate_run(make_run(8))
-    assert set(result) == {"mean_error_mm", "median_error_mm", "frames", "per_frame_mm"}
+    assert set(result) == {"mean_error_mm", "median_error_mm", "frames", "per_frame_mm",
+                           "root_error_mm", "pose_error_mm"}
     assert result["frames"] == 8 and len(result["per_frame_mm"]) == 8
     assert result["mean_error_mm"] == pytest.approx(np.sqrt(300.0), rel=1e-5)
 
@@ -43,3 +44,15 @@ def test_evaluate_run_reports_mean_median_and_per_frame():
 def test_a_run_without_truth_cannot_be_evaluated():
     with pytest.raises(RunFileError, match="no truth"):
         evaluate_run(make_run(3, truth=False), "r.run.npz")
+
+
+def test_error_split_separates_place_from_shape():
+    from gpdmgraph.track.evaluate import error_split
+
+    rng = np.random.default_rng(3)
+    truth = rng.normal(0.0, 300.0, (20, 15, 3))
+    shifted = truth + np.array([30.0, 0.0, 40.0])          # same shape, 50 mm off on the ground
+    assert error_split(shifted, truth) == pytest.approx((50.0, 0.0), abs=1e-9)
+    bent = truth.copy()
+    bent[:, 1:] += np.array([0.0, 10.0, 0.0])              # same place, markers 10 mm up
+    assert error_split(bent, truth) == pytest.approx((0.0, 140 / 15), abs=1e-5)
