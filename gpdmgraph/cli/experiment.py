@@ -65,7 +65,7 @@ EXPERIMENTS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (add_rec
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "experiment", help="run the paper's experiments (reconstruction, ...)",
+        "experiment", help="run the paper's experiments (reconstruction, tracking)",
         description="Run one of the paper's experiments on the bundled protocols of "
                     "ARCHITECTURE section 5 and write its table and pictures.")
     sub = parser.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True,
