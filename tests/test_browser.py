@@ -138,6 +138,18 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             assert page.get_by_text("of 200").first.inner_text() != numbers0
             time.sleep(0.5)
             assert page.locator("canvas").first.screenshot() != shot0
+
+            # drag the frame slider itself: press on its track at a third and release
+            thumb = page.get_by_role("slider").first
+            track = thumb.locator("xpath=..").bounding_box()
+            y = track["y"] + track["height"] / 2
+            page.mouse.move(track["x"] + 0.9 * track["width"], y)
+            page.mouse.down()
+            page.mouse.move(track["x"] + track["width"] / 3, y, steps=8)
+            page.mouse.up()
+            assert _until(lambda: 5 <= mine.scene.frame <= 14), \
+                f"the slider moved to {mine.scene.frame}"
+            _wait_text(page, f"{mine.scene.frame} / 29")
             other.close()
             assert _until(lambda: len(server.sessions) == 1)
 
