@@ -26,8 +26,8 @@ from gpdmgraph.motion.rotations import (
     continuous_quats,
     matrix_to_quat,
     quat_to_matrix,
-    quat_to_rotvec,
     rotvec_to_matrix,
+    rotvec_to_quat,
 )
 from gpdmgraph.motion.skeleton import Skeleton, forward_kinematics_matrices, marker_indices
 
@@ -241,7 +241,7 @@ class FeatureSpec:
         rotvecs[:, self.keep] = flat[:, : int(self.keep.sum())]
         moving = rotvecs[:, self.moving_joints - 1]
         tilt = _tilt_quats(flat[:, -5], flat[:, -4])
-        joints = _rotvec_quats(moving)
+        joints = rotvec_to_quat(moving)
         out = np.concatenate([tilt[:, None, :], joints], axis=1)
         return out.reshape(X.shape[:-1] + out.shape[1:])
 
@@ -277,12 +277,6 @@ def _tilt_quats(pitch: np.ndarray, roll: np.ndarray) -> np.ndarray:
     return np.stack([cp * cr, sp * cr, -sp * sr, cp * sr], axis=-1)
 
 
-def _rotvec_quats(rotvecs: np.ndarray) -> np.ndarray:
-    angle = np.linalg.norm(rotvecs, axis=-1, keepdims=True)
-    scale = np.where(angle > 1e-12, np.sin(angle / 2) / np.maximum(angle, 1e-300), 0.5)
-    return np.concatenate([np.cos(angle / 2), rotvecs * scale], axis=-1)
-
-
 def _joint_rotvecs(motion: Motion) -> np.ndarray:
     """(T, J-1, 3) rotation vectors of joints 1..J-1, continuous in time (no 2*pi jumps)."""
     q = continuous_quats(motion.rotations[:, 1:])
@@ -293,5 +287,4 @@ def _joint_rotvecs(motion: Motion) -> np.ndarray:
     sin_half = np.linalg.norm(v, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(sin_half, w)  # in (-2pi, 2pi): continuous across w = 0
     scale = np.where(sin_half > 1e-12, angle / np.maximum(sin_half, 1e-300), 2.0)
-    rotvec = v * scale
-    return np.where(np.abs(angle) > 1e-300, rotvec, quat_to_rotvec(q))
+    return v * scale
