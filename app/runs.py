@@ -1,7 +1,7 @@
 """The runs, models and capture bundles under the data folder, and per-frame views of a run.
 
-A run is a ``<name>.run.npz`` file (ARCHITECTURE section 3; written by ``gpdmgraph.track.run``):
-a JSON ``header`` plus per-frame arrays. This module reads it by that file contract, keeps loaded
+A run is a ``<name>.run.npz`` file (ARCHITECTURE section 3), read and checked by
+:class:`gpdmgraph.track.run.TrackingRun`. This module keeps loaded
 runs in memory (they are small: T x P numbers), and answers the questions the API and the scene
 ask: a run's summary, one frame's numbers, its capture bundle's video frames by index.
 
@@ -19,16 +19,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from gpdmgraph.errors import BundleError, InputError, RunFileError
-from gpdmgraph.gp.io import parse_header, read_npz
+from gpdmgraph.errors import BundleError, InputError
 from gpdmgraph.track.filter import STAGES
+from gpdmgraph.track.run import TrackingRun
 
 RUN_SUFFIX = ".run.npz"
 MODEL_SUFFIX = ".gpdmgraph.npz"
-RUN_FORMAT, RUN_VERSION = "gpdmgraph-run", 1
-REQUIRED = ("estimate_markers", "estimate_pose", "estimate_ground", "estimate_heading",
-            "particles_space", "particles_z", "particles_weight", "jumps", "ess",
-            "stage_seconds", "frame_numbers")
 
 
 class PathOutsideError(InputError):
@@ -147,30 +143,12 @@ class RunData:
 
 
 def load_run(path: Path, run_id: str, data_dir: Path) -> RunData:
-    """Read and check a run file against the contract; RunFileError names what is wrong."""
-    arrays = read_npz(path, RunFileError)
-    if "header" not in arrays:
-        raise RunFileError("missing field 'header'", path)
-    try:
-        header = parse_header(arrays.pop("header"), "header", RunFileError)
-    except RunFileError as exc:
-        raise RunFileError(str(exc), path) from None
-    if header.get("format") != RUN_FORMAT or header.get("version") != RUN_VERSION:
-        raise RunFileError(f"field 'header': format {header.get('format')!r} version "
-                           f"{header.get('version')!r}, expected {RUN_FORMAT!r} version "
-                           f"{RUN_VERSION}", path)
-    for name in REQUIRED:
-        if name not in arrays:
-            raise RunFileError(f"missing field {name!r}", path)
-    n = arrays["estimate_markers"].shape[0]
-    for name in (*REQUIRED, "truth_markers", "error_mm"):
-        if name in arrays and arrays[name].shape[:1] != (n,):
-            raise RunFileError(f"field {name!r} has {arrays[name].shape[:1]} frames, "
-                               f"expected {n}", path)
-    if arrays["estimate_markers"].shape[1:] != (15, 3):
-        raise RunFileError("field 'estimate_markers' must have shape (T, 15, 3)", path)
-    return RunData(run_id, path, header, arrays, _referenced(header.get("bundle"), path, data_dir),
-                   _referenced(header.get("model"), path, data_dir))
+    """Read and check a run file (:meth:`TrackingRun.load`, the one reader of the contract);
+    RunFileError names what is wrong."""
+    run = TrackingRun.load(path)
+    return RunData(run_id, path, run.header, run.arrays,
+                   _referenced(run.header.get("bundle"), path, data_dir),
+                   _referenced(run.header.get("model"), path, data_dir))
 
 
 def _referenced(value: object, run_path: Path, data_dir: Path) -> Path | None:

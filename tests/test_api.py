@@ -279,3 +279,20 @@ def test_pages_link_to_the_scene(client: TestClient) -> None:
         assert response.status_code == 200 and 'class="scene"' in response.text
     assert client.get("/api/config").json()["scene_url"] == "http://x:1/"
     assert client.get("/static/app.js").status_code == 200
+
+
+def test_broken_run_files_get_a_clear_422(client: TestClient, data_dir: Path) -> None:
+    good = (data_dir / "runs/small.run.npz").read_bytes()
+    broken = data_dir / "runs/broken"
+    broken.mkdir(exist_ok=True)
+    (broken / "cut.run.npz").write_bytes(good[: len(good) // 2])
+    try:
+        listed = {r["id"] for r in client.get("/api/runs").json()}
+        assert RUN_ID in listed
+        r = client.get("/api/runs/runs--broken--cut")
+        assert r.status_code == 422
+        assert "truncated or corrupt" in r.json()["detail"]
+        assert client.get(f"/api/runs/{RUN_ID}").status_code == 200
+    finally:
+        (broken / "cut.run.npz").unlink()
+        broken.rmdir()
