@@ -8,8 +8,6 @@ jobs run in the background. Unknown ids answer 404, malformed or out-of-range re
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -25,6 +23,7 @@ from app.exports import markers_csv, overlay_path
 from app.jobs import JobManager
 from app.runs import PathOutsideError, Registry, RunData, inside
 from app.store import MAX_LABEL, MAX_NOTE, AnnotationError, AnnotationStore
+from gpdmgraph.atomic import atomic_path
 from gpdmgraph.errors import InputError
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
@@ -306,19 +305,14 @@ def create_app(state: AppState) -> FastAPI:
         folder = inside(state.data_dir, dest)
         target = inside(state.data_dir, folder / name)
         folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".upload-", dir=folder)
         size = 0
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                while chunk := await file.read(1 << 20):
-                    size += len(chunk)
-                    if size > limit:
-                        raise HTTPException(413, f"upload is larger than the limit of {limit} "
-                                                 "bytes")
-                    handle.write(chunk)
-            os.replace(tmp, target)
-        finally:
-            Path(tmp).unlink(missing_ok=True)
+        with atomic_path(target) as tmp, open(tmp, "wb") as handle:
+            while chunk := await file.read(1 << 20):
+                size += len(chunk)
+                if size > limit:
+                    raise HTTPException(413, f"upload is larger than the limit of {limit} "
+                                             "bytes")
+                handle.write(chunk)
         return {"path": target.relative_to(state.data_dir).as_posix(), "bytes": size}
 
     # -- pages ------------------------------------------------------------------------------

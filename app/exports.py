@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -13,6 +11,7 @@ import cv2
 
 from app.geometry import TRACKED_RGB, TRUTH_RGB, draw_bodies
 from app.runs import RunData, VideoFrames
+from gpdmgraph.atomic import atomic_path
 from gpdmgraph.errors import BundleError
 from gpdmgraph.motion.skeleton import MARKER_NAMES
 from gpdmgraph.vision.body import BodyModel
@@ -49,13 +48,19 @@ def overlay_video(run: RunData, video: VideoFrames, out_path: Path, truth: bool 
                   progress: Callable[[int], None] | None = None) -> Path:
     """Write the video with the tracked body (orange) and, when asked and present, the truth
     (green) drawn over every frame, as MP4 (written to a temporary file, then moved)."""
-    camera = video.bundle.camera
     reference = run.truth if run.truth is not None else run.arrays["estimate_markers"]
     body = BodyModel.from_markers(reference)
     out_path = Path(out_path)
-    fd, tmp = tempfile.mkstemp(prefix=".overlay-", suffix=".mp4", dir=out_path.parent)
-    os.close(fd)
-    writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), camera.fps,
+    with atomic_path(out_path) as tmp:
+        _write_overlay(tmp, out_path, video, run, body, truth, progress)
+    return out_path
+
+
+def _write_overlay(tmp: Path, out_path: Path, video: VideoFrames, run: RunData, body: BodyModel,
+                   truth: bool, progress: Callable[[int], None] | None) -> None:
+    """Draw every frame into the MP4 at ``tmp`` (``out_path`` names it in errors)."""
+    camera = video.bundle.camera
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), camera.fps,
                              (camera.width, camera.height))
     try:
         if not writer.isOpened():
@@ -70,9 +75,5 @@ def overlay_video(run: RunData, video: VideoFrames, out_path: Path, truth: bool 
             writer.write(draw_bodies(image, camera, body, bodies))
             if progress is not None:
                 progress(t + 1)
-        writer.release()
-        os.replace(tmp, out_path)
     finally:
         writer.release()
-        Path(tmp).unlink(missing_ok=True)
-    return out_path

@@ -17,6 +17,7 @@ from scipy.linalg import cho_solve, cholesky
 from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
+from gpdmgraph.atomic import write_npz
 from gpdmgraph.errors import FitError, ModelFileError
 from gpdmgraph.gp import io, kernels, objective
 
@@ -404,7 +405,7 @@ class GPDM:
 
     def save(self, path: str | Path) -> Path:
         """Write the model to an npz file (atomically, no pickle)."""
-        return io.write_npz(path, self.to_arrays())
+        return write_npz(path, self.to_arrays())
 
     @classmethod
     def load(cls, path: str | Path) -> GPDM:

@@ -1,28 +1,15 @@
-"""npz files without pickle: atomic writes, reads that turn any damage into one error class."""
+"""npz files without pickle: reads that turn any damage into one error class (writes go
+through :mod:`gpdmgraph.atomic`)."""
 
 from __future__ import annotations
 
 import json
-import os
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from gpdmgraph.errors import InputError
-
-
-def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
-    """Write arrays to ``path`` atomically (a temporary file in the same folder, then replace)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 def read_npz(path: str | Path, error: type[InputError]) -> dict[str, np.ndarray]:

@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph import __version__
+from gpdmgraph.atomic import write_npz
 from gpdmgraph.errors import ModelFileError
 from gpdmgraph.gp import GPDM
-from gpdmgraph.gp.io import header_array, parse_header, read_npz, write_npz
+from gpdmgraph.gp.io import header_array, parse_header, read_npz
 from gpdmgraph.graph.model import Candidates, GPDMGraph, Model, SingleGPDM, TransitionSettings
 from gpdmgraph.graph.segment import Segment
 from gpdmgraph.motion.features import FeatureSpec

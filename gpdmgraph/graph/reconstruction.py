@@ -9,7 +9,6 @@ training frames with the detected candidates crossed (Fig. 4).
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph import datasets
+from gpdmgraph.atomic import save_figure, write_text
 from gpdmgraph.graph.model import GPDMGraph, SingleGPDM, learn_graph, learn_single
 from gpdmgraph.graph.segment import PAPER_THRESHOLD, SegmentSettings
 from gpdmgraph.motion.distance import pose_distance
@@ -110,7 +110,7 @@ def plot_errors(results: list[ProtocolResult], path: Path) -> Path:
         ax.legend(fontsize=8, loc="lower right")
     axes[-1, 0].set_xlabel("training frame (60 Hz, sequences stacked)")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_distances(results: list[ProtocolResult], path: Path) -> Path:
@@ -133,21 +133,10 @@ def plot_distances(results: list[ProtocolResult], path: Path) -> Path:
         ax.set_ylabel("frame")
         fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig, path: Path) -> Path:
-    """Save a figure atomically as PNG and close it."""
-    import matplotlib.pyplot as plt
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.png")
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 def markdown(rows: list[dict], figures: list[Path]) -> str:
@@ -193,14 +182,8 @@ def run_experiment(out: str | Path, protocols: tuple[str, ...] = PROTOCOLS) -> d
     figures = [plot_errors(results, out / "reconstruction_errors.png"),
                plot_distances(results, out / "reconstruction_candidates.png")]
     table = out / "reconstruction.md"
-    _write_text(table, markdown(rows, figures))
+    write_text(table, markdown(rows, figures))
     return {"rows": rows, "table": str(table), "figures": [str(p) for p in figures]}
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+

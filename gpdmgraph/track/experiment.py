@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from gpdmgraph import datasets
+from gpdmgraph.atomic import save_figure, write_text
 from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.filter import FilterSettings
@@ -187,7 +187,7 @@ def plot_errors(results: Sequence[dict[str, Any]], path: str | Path) -> Path:
         ax.set_ylabel("error (mm)")
         ax.legend()
     fig.tight_layout()
-    return _save_figure(fig, Path(path))
+    return save_figure(fig, path)
 
 
 def plot_transitions(results: Sequence[dict[str, Any]], path: str | Path,
@@ -217,15 +217,16 @@ def plot_transitions(results: Sequence[dict[str, Any]], path: str | Path,
         ax.set_ylabel("latent space k")
         ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    return _save_figure(fig, Path(path))
+    return save_figure(fig, path)
 
 
 def report(out_dir: str | Path) -> dict[str, Any]:
     """Write ``table.md``, ``tracking_errors.png`` and ``tracking_transitions.png``."""
     out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     results = collect(out)
     rows, markdown = table(results)
-    _write_text(out / "table.md", markdown)
+    write_text(out / "table.md", markdown)
     figures = []
     if results:
         figures = [str(plot_errors(results, out / "tracking_errors.png")),
@@ -233,32 +234,8 @@ def report(out_dir: str | Path) -> dict[str, Any]:
     return {"rows": rows, "table": markdown, "figures": figures, "cells": len(results)}
 
 
-def _save_figure(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + "-", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
-    return path
-
-
-def _write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + "-", dir=path.parent)
-    with os.fdopen(fd, "w") as handle:
-        handle.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
-
-
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    _write_text(path, json.dumps(data, indent=2) + "\n")
+    write_text(path, json.dumps(data, indent=2) + "\n")
 
 
 def add_arguments(parser: Any) -> None:

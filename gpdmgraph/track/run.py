@@ -12,8 +12,6 @@ x 1000 particles x d = 3 take about 10 MB.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from gpdmgraph.atomic import write_npz, write_text
 from gpdmgraph.errors import RunFileError
 
 FORMAT = "gpdmgraph-run"
@@ -133,9 +132,8 @@ class TrackingRun:
         npz.parent.mkdir(parents=True, exist_ok=True)
         payload = {"header": np.array(json.dumps(self.header))}
         payload.update({k: v for k, v in self.arrays.items() if k in ARRAYS + OPTIONAL})
-        _atomic(npz, lambda handle: np.savez(handle, **payload))
-        text = json.dumps(self.summary(), indent=2) + "\n"
-        _atomic(summary, lambda handle: handle.write(text.encode()))
+        write_npz(npz, payload)
+        write_text(summary, json.dumps(self.summary(), indent=2) + "\n")
         return npz
 
     @classmethod
@@ -183,15 +181,4 @@ def _validate(header: Any, arrays: dict[str, np.ndarray], path: Path) -> None:
                            path)
 
 
-def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + "-", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+

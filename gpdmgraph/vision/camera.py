@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from gpdmgraph.atomic import write_text
 from gpdmgraph.errors import CameraError
 
 CAMERA_KEYS = ("width", "height", "fps", "K", "R", "t", "dist")
@@ -129,18 +128,7 @@ class Camera:
 
     def save(self, path: str | Path) -> Path:
         """Write ``camera.json`` atomically; returns the path."""
-        path = Path(path)
-        text = json.dumps(self.to_dict(), indent=2)
-        fd, tmp = tempfile.mkstemp(prefix=".camera-", suffix=".json", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w") as handle:
-                handle.write(text + "\n")
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def from_dict(cls, data: object, path: str | Path | None = None) -> Camera:

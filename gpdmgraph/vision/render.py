@@ -10,8 +10,6 @@ camera, as it would for a real video (ARCHITECTURE sections 3 and 4).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -19,6 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from gpdmgraph.atomic import atomic_path, write_npz, write_text
 from gpdmgraph.errors import BundleError
 from gpdmgraph.vision.camera import Camera
 
@@ -186,19 +185,6 @@ def render_frame(landmarks: np.ndarray, camera: Camera, background: np.ndarray,
     return np.clip(canvas, 0, 255).round().astype(np.uint8), silhouette.astype(bool)
 
 
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Write ``path`` through a temporary file in the same folder, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + "-", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def render_capture(landmarks: np.ndarray, camera: Camera, out_dir: str | Path, seed: int = 0,
                    root: np.ndarray | None = None, frames: np.ndarray | None = None,
                    source: str = "", extra_truth: dict[str, np.ndarray] | None = None,
@@ -240,23 +226,23 @@ def render_capture(landmarks: np.ndarray, camera: Camera, out_dir: str | Path, s
         finally:
             writer.release()
 
-    _atomic_write(out / "video.mp4", write_video)
+    with atomic_path(out / "video.mp4") as tmp:
+        write_video(tmp)
     empty = background.copy()
     if settings.blur_sigma > 0:
         empty = cv2.GaussianBlur(empty, (0, 0), settings.blur_sigma)
     empty += empty_rng.normal(0.0, settings.noise_sigma, empty.shape).astype(np.float32)
     empty_u8 = np.clip(empty, 0, 255).round().astype(np.uint8)
-    _atomic_write(out / "background.png",
-                  lambda tmp: _check(cv2.imwrite(str(tmp), empty_u8), out / "background.png"))
+    with atomic_path(out / "background.png") as tmp:
+        _check(cv2.imwrite(str(tmp), empty_u8), out / "background.png")
     camera.save(out / "camera.json")
     truth = {"markers": landmarks[:, :15], "landmarks": landmarks, "root": root,
              "frames": frames, **(extra_truth or {})}
-    _atomic_write(out / "truth.npz", lambda tmp: _save_npz(tmp, truth))
+    write_npz(out / "truth.npz", truth, compressed=True)
     meta = {"source": source, "frames": [int(frames[0]), int(frames[-1])], "n_frames": n,
             "fps": camera.fps, "seed": int(seed), "renderer": asdict(settings),
             "body_scale": scale}
-    _atomic_write(out / "meta.json",
-                  lambda tmp: tmp.write_text(json.dumps(meta, indent=2) + "\n"))
+    write_text(out / "meta.json", json.dumps(meta, indent=2) + "\n")
     return out
 
 
@@ -264,7 +250,3 @@ def _check(ok: bool, path: Path) -> None:
     if not ok:
         raise BundleError("OpenCV could not write the image", path)
 
-
-def _save_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    with open(path, "wb") as handle:
-        np.savez_compressed(handle, **arrays)
