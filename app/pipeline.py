@@ -17,7 +17,6 @@ from app.runs import Registry, inside
 from gpdmgraph import datasets
 from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
-from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.motion.motion import parse_frames
 
 
@@ -46,19 +45,10 @@ def train(data_dir: Path, mocap: list[str], out: str, method: str = "graph",
           progress: Callable[[int, int], None] | None = None) -> Path:
     """Train a GPDM graph (or one GPDM) on mocap sequences and save the model file."""
     from gpdmgraph.graph.io import save_model
-    from gpdmgraph.graph.model import learn_graph, learn_single
+    from gpdmgraph.graph.model import learn_model
 
-    if method not in ("graph", "gpdm"):
-        raise InputError(f"unknown training method {method!r}; expected graph or gpdm")
     motions = [_motion(data_dir, m, fps, frames) for m in mocap]
-    if not motions:
-        raise InputError("training needs at least one mocap sequence")
-    spec = FeatureSpec.fit(motions)
-    sequences = [spec.encode(m) for m in motions]
-    if method == "graph":
-        model = learn_graph(spec, sequences, callback=progress)
-    else:
-        model = learn_single(spec, sequences)
+    model = learn_model(motions, method, callback=progress)
     path = inside(data_dir, out)
     path.parent.mkdir(parents=True, exist_ok=True)
     return save_model(model, path)

@@ -14,8 +14,7 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.graph.io import load_model, save_model
-from gpdmgraph.graph.model import learn_graph
-from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.graph.model import learn_model
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import track_bundle
@@ -55,10 +54,8 @@ def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
         graph = load_model(model_path)
     else:
         report(0.0, "learning the walking graph")
-        motions = walking.training_motions()
-        spec = FeatureSpec.fit(motions)
         start = time.perf_counter()
-        graph = learn_graph(spec, [spec.encode(m) for m in motions],
+        graph = learn_model(walking.training_motions(), "graph",
                             callback=lambda done, total: report(0.4 * done / max(total, 1),
                                                                 "learning the walking graph"))
         train_seconds = time.perf_counter() - start

@@ -215,3 +215,13 @@ def test_dynamics_for_checks_the_method(graph, single):
 def test_graph_reconstructs_better_than_one_gpdm(graph, single):
     assert graph.reconstruction_errors().mean() < single.reconstruction_errors().mean()
     assert graph.reconstruction_error_mm().shape == (180,)
+
+
+def test_learn_model_refuses_an_unknown_method_or_no_motions(walk60):
+    from gpdmgraph.errors import InputError
+    from gpdmgraph.graph.model import learn_model
+
+    with pytest.raises(InputError, match="unknown training method 'switching'"):
+        learn_model([walk60], "switching")
+    with pytest.raises(InputError, match="at least one"):
+        learn_model([], "graph")

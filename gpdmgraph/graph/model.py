@@ -30,6 +30,7 @@ from gpdmgraph.graph.candidates import CandidateSettings, detect_candidates
 from gpdmgraph.graph.segment import Segment, SegmentSettings, segment_sequences
 from gpdmgraph.motion.distance import joint_weights, paired_distance, quat_distance
 from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.motion.motion import Motion
 from gpdmgraph.motion.skeleton import marker_error
 
 
@@ -465,3 +466,27 @@ def _largest_remainder(p: np.ndarray, n: int) -> np.ndarray:
     if short > 0:
         counts[np.argsort(-(raw - counts), kind="stable")[:short]] += 1
     return counts
+
+
+METHODS = ("graph", "gpdm")
+"""What ``learn_model`` learns: a GPDM graph, or one GPDM on all the training data."""
+
+
+def learn_model(
+    motions: Sequence[Motion],
+    method: str,
+    segment_settings: SegmentSettings | None = None,
+    callback: Callable[[int, int], None] | None = None,
+) -> Model:
+    """Fit the pose-vector layout to training motions (each its own sequence) and learn a
+    model of them with the default settings; ``callback(done, total)`` follows a graph's
+    segmentation."""
+    if method not in METHODS:
+        raise InputError(f"unknown training method {method!r}; expected graph or gpdm")
+    if not motions:
+        raise InputError("training needs at least one mocap sequence")
+    spec = FeatureSpec.fit(list(motions))
+    sequences = [spec.encode(m) for m in motions]
+    if method == "gpdm":
+        return learn_single(spec, sequences)
+    return learn_graph(spec, sequences, segment_settings, callback=callback)

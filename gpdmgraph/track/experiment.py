@@ -23,7 +23,6 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
-from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.run import TrackingRun
@@ -58,15 +57,11 @@ def cells(protocols: Sequence[str] = PROTOCOLS, methods: Sequence[str] = METHODS
 
 def train_model(protocol: str, method: str, seed: int = 0):
     """The model a method tracks with, trained from scratch on the protocol's training data."""
-    from gpdmgraph.graph.model import learn_graph, learn_single
+    from gpdmgraph.graph.model import learn_model
     from gpdmgraph.graph.segment import SegmentSettings
 
-    motions = datasets.protocol(protocol).training_motions()
-    spec = FeatureSpec.fit(motions)
-    sequences = [spec.encode(m) for m in motions]
-    if method == "gpdm":
-        return learn_single(spec, sequences)
-    return learn_graph(spec, sequences, SegmentSettings(seed=seed))
+    return learn_model(datasets.protocol(protocol).training_motions(),
+                       "gpdm" if method == "gpdm" else "graph", SegmentSettings(seed=seed))
 
 
 def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000) -> dict[str, Any]:
