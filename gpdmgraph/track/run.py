@@ -21,6 +21,7 @@ import numpy as np
 
 from gpdmgraph.atomic import write_npz, write_text
 from gpdmgraph.errors import RunFileError
+from gpdmgraph.track.filter import STAGES
 
 FORMAT = "gpdmgraph-run"
 VERSION = 1
@@ -115,10 +116,8 @@ class TrackingRun:
                                "model": self.header["model"],
                                "mean_ess": float(self.arrays["ess"].mean()),
                                "stage_ms": dict(zip(
-                                   ("likelihood", "resampling", "inter_transition",
-                                    "intra_transition", "mapping"),
-                                   (1000 * self.arrays["stage_seconds"].mean(axis=0)).round(3)
-                                   .tolist(), strict=True))}
+                                   STAGES, (1000 * self.arrays["stage_seconds"].mean(axis=0))
+                                   .round(3).tolist(), strict=True))}
         if self.has_truth:
             err = self.arrays["error_mm"]
             out["mean_error_mm"] = float(err.mean())
