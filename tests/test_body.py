@@ -15,7 +15,12 @@ def test_cones_join_the_markers():
     assert starts.shape == ends.shape == (7, 10, 3) and r0.shape == r1.shape == (10,)
     np.testing.assert_array_equal(starts[:, 0], markers[:, 0])   # torso from the pelvis
     np.testing.assert_array_equal(ends[:, 0], markers[:, 1])     # to the thorax
-    np.testing.assert_array_equal(ends[:, 9], markers[:, 14])    # right calf ends at the ankle
+    # the calves end at the soles, sole_mm straight below the ankles, so they cover the feet
+    body = walk_body()
+    soles = markers[:, [11, 14]] - np.array([0.0, body.sole_mm, 0.0])
+    np.testing.assert_allclose(ends[:, [7, 9]], soles)
+    np.testing.assert_array_equal(starts[:, 9], markers[:, 13])  # from the knee
+    assert np.all(body.scaled(sole_mm=0.0).cones(markers)[1][:, 9] == markers[:, 14])
 
 
 def test_radii_scale_with_the_skeleton():
@@ -35,7 +40,7 @@ def test_meshes_are_closed_frusta_of_the_right_volume():
     body = walk_body()
     meshes = body.meshes(markers, sections=64)
     assert len(meshes) == len(CONE_NAMES)
-    lengths = segment_lengths(markers)
+    lengths = segment_lengths(body.cone_points(markers))
     for mesh, length, (r0, r1) in zip(meshes, lengths, body.radii, strict=True):
         assert mesh.is_watertight
         exact = np.pi * length / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1)

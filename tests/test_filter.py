@@ -26,7 +26,8 @@ from gpdmgraph.vision.bundle import CaptureBundle
 
 FRAMES = 24
 STILL = FilterSettings(particles=200, ground_noise_mm=0.0, heading_noise_rad=0.0,
-                       init_ground_noise_mm=0.0, init_heading_noise_rad=0.0)
+                       init_ground_noise_mm=0.0, init_heading_noise_rad=0.0, speed_noise=0.0,
+                       init_speed_spread=0.0)
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,8 @@
 """The latent-space particle filter of the paper's section 3.3, over any ``DynamicsModel``.
 
-A particle is a latent space k, a latent point z in it, and a global root (position on the
-ground (x, z) mm, heading rad). Each frame runs the paper's five steps:
+A particle is a latent space k, a latent point z in it, a global root (position on the ground
+(x, z) mm, heading rad) and a speed scale of its decoded ground velocity. Each frame runs the
+paper's five steps:
 
 1. **likelihood**: weight the pose particles by the edge + silhouette likelihood of the frame
    (optionally through annealing layers, Deutscher and Reid); the frame's estimate is recorded
@@ -9,7 +10,8 @@ ground (x, z) mm, heading rad). Each frame runs the paper's five steps:
 2. **resampling**: systematic resampling of the weighted particles;
 3. **inter_transition**: the model's jumps between spaces given the particles' poses;
 4. **intra_transition**: each space's latent dynamics; the root moves by the pose's decoded
-   velocity terms (forward, sideways mm/s, heading rate rad/s) plus Gaussian diffusion;
+   velocity terms (forward, sideways mm/s, heading rate rad/s), the ground step times the
+   particle's speed scale (a random walk in log space), plus Gaussian diffusion;
 5. **mapping**: decode the latent particles to pose particles and their 15 markers.
 
 The five steps can be run one at a time (``step_stage``, the app's step-through mode), a frame
@@ -30,13 +32,13 @@ from threadpoolctl import ThreadpoolController
 
 from gpdmgraph.errors import BundleError
 from gpdmgraph.graph.dynamics import DynamicsModel
-from gpdmgraph.motion.features import FeatureSpec, RootStart
+from gpdmgraph.motion.features import ROOT_TERMS, FeatureSpec, RootStart
 from gpdmgraph.track.resample import (
     effective_sample_size,
     normalise_log_weights,
     systematic_resample,
 )
-from gpdmgraph.vision.body import BodyModel
+from gpdmgraph.vision.body import ANKLES, BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle, Truth
 from gpdmgraph.vision.calibrate import calibrate_body
 from gpdmgraph.vision.camera import Camera
@@ -53,11 +55,22 @@ class FilterSettings:
 
     particles: int = 1000
     """P, the number of particles (the same for every method)."""
-    ground_noise_mm: float = 10.0
+    ground_noise_mm: float = 15.0
     """Standard deviation (mm) of the per-frame Gaussian diffusion of each particle's ground
     position (x and z), on top of the move by the decoded velocity."""
     heading_noise_rad: float = 0.01
     """Standard deviation (rad) of the per-frame diffusion of each particle's heading."""
+    speed_noise: float = 0.01
+    """Per-frame standard deviation of the random walk of each particle's log speed scale.
+    The root moves by the decoded ground velocity times the particle's speed scale: a model
+    learnt from faster or slower walks than the video's decodes the wrong speed, and in a
+    monocular view the error would pile up in depth. 0 keeps every scale at its start."""
+    init_speed_spread: float = 0.2
+    """Standard deviation of the initial particles' log speed scales (around scale 1)."""
+    calibrate_height: bool = True
+    """Shift every decoded pose's root height so that at the first frame the model's lowest
+    ankle is as high as the initial pose's: the model's floor level comes from its training
+    trials, and feet that float above the video's floor pull the body towards the camera."""
     init_ground_noise_mm: float = 15.0
     """Standard deviation (mm) of the initial particles' ground positions around the start."""
     init_heading_noise_rad: float = 0.03
@@ -103,6 +116,7 @@ class ParticleState:
         z: (P, d) latent points.
         ground: (P, 2) root position on the ground (x, z) mm.
         heading: (P,) heading rad.
+        speed: (P,) speed scale of the decoded ground velocity.
         poses: (P, D) pose vectors (decoded from z at the last mapping).
         markers: (P, 15, 3) mm markers of the poses.
         weights: (P,) normalised weights (uniform after resampling).
@@ -112,6 +126,7 @@ class ParticleState:
     z: np.ndarray
     ground: np.ndarray
     heading: np.ndarray
+    speed: np.ndarray
     poses: np.ndarray
     markers: np.ndarray
     weights: np.ndarray
@@ -218,13 +233,26 @@ class ParticleFilter:
         heading = root.heading + self.rng.normal(0.0, s.init_heading_noise_rad, n)
         self._state = {"space": np.asarray(space, dtype=np.int64),
                        "z": np.asarray(z, dtype=float), "ground": ground, "heading": heading,
+                       "log_speed": self.rng.normal(0.0, s.init_speed_spread, n),
                        "weights": np.full(n, 1.0 / n)}
+        self.height_offset = 0.0
         self._map()
+        if s.calibrate_height:
+            self.height_offset = self._height_offset(pose, root)
+            self._map()
         self.records = []
         self.frame = 0
         self.stage = 0
         self._pending = {"seconds": np.zeros(len(STAGES))}
         return self.state
+
+    def _height_offset(self, pose: np.ndarray, root: RootStart) -> float:
+        """Initial pose's lowest ankle height minus that of the model's initial particles."""
+        marks = self.spec.markers(pose[None], np.array([[root.x, root.z]]),
+                                  np.array([root.heading]))
+        target = float(marks[0, ANKLES, 1].min())
+        decoded = self._state["markers"][:, ANKLES, 1].min(axis=1)
+        return target - float(np.median(decoded))
 
     def _truth_pose(self) -> np.ndarray:
         if self.truth_poses is None:
@@ -248,8 +276,8 @@ class ParticleFilter:
             raise RuntimeError("call init() before stepping the filter")
         st = self._state
         return ParticleState(st["space"].copy(), st["z"].copy(), st["ground"].copy(),
-                             st["heading"].copy(), st["poses"].copy(), st["markers"].copy(),
-                             st["weights"].copy())
+                             st["heading"].copy(), np.exp(st["log_speed"]), st["poses"].copy(),
+                             st["markers"].copy(), st["weights"].copy())
 
     @property
     def done(self) -> bool:
@@ -363,7 +391,7 @@ class ParticleFilter:
 
     def _select(self, index: np.ndarray) -> None:
         st = self._state
-        for key in ("space", "z", "ground", "heading", "poses", "markers"):
+        for key in ("space", "z", "ground", "heading", "log_speed", "poses", "markers"):
             st[key] = st[key][index]
         st["weights"] = np.full(len(index), 1.0 / len(index))
 
@@ -380,9 +408,10 @@ class ParticleFilter:
     def _intra_transition(self) -> None:
         s, st = self.settings, self._state
         st["z"] = np.asarray(self.model.intra_transition(st["space"], st["z"], self.rng), float)
-        st["ground"], st["heading"] = move_roots(st["poses"], st["ground"], st["heading"],
-                                                 self.spec.fps)
         n = len(st["heading"])
+        st["log_speed"] = st["log_speed"] + self.rng.normal(0.0, s.speed_noise, n)
+        st["ground"], st["heading"] = move_roots(st["poses"], st["ground"], st["heading"],
+                                                 self.spec.fps, np.exp(st["log_speed"]))
         st["ground"] = st["ground"] + self.rng.normal(0.0, s.ground_noise_mm, (n, 2))
         st["heading"] = st["heading"] + self.rng.normal(0.0, s.heading_noise_rad, n)
 
@@ -392,6 +421,7 @@ class ParticleFilter:
     def _map(self) -> None:
         st = self._state
         st["poses"] = np.asarray(self.model.decode(st["space"], st["z"]), dtype=float)
+        st["poses"][:, self.spec.dim - len(ROOT_TERMS)] += self.height_offset
         st["markers"] = self.spec.markers(st["poses"], st["ground"], st["heading"])
 
 
@@ -403,12 +433,14 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
-def move_roots(poses: np.ndarray, ground: np.ndarray, heading: np.ndarray, fps: float
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """One frame of root motion by the pose vectors' velocity terms (as ``integrate_root``)."""
+def move_roots(poses: np.ndarray, ground: np.ndarray, heading: np.ndarray, fps: float,
+               speed: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """One frame of root motion by the pose vectors' velocity terms (as ``integrate_root``),
+    the ground step times ``speed`` (P,) or a scalar."""
     forward, sideways, rate = poses[:, -3], poses[:, -2], poses[:, -1]
     c, s = np.cos(heading), np.sin(heading)
-    step = np.stack([c * sideways + s * forward, -s * sideways + c * forward], axis=1) / fps
+    step = np.stack([c * sideways + s * forward, -s * sideways + c * forward], axis=1)
+    step *= (np.asarray(speed, dtype=float) / fps).reshape(-1, 1)
     return ground + step, heading + rate / fps
 
 

@@ -1,8 +1,11 @@
 """The tracker's body model: the 10 truncated cones of the HumanEva baseline (Sigal et al. 2010).
 
 Each cone runs between two of the 15 evaluation markers (order ``MARKER_NAMES``), with a radius at
-its start and at its end in mm. Radii are fixed fractions of the segment lengths of one reference
-pose, so the model scales with the skeleton it is built from.
+its start and at its end in mm; the calves run on past the ankle markers down to the soles, so
+that they cover the feet, which the 10 cones have no part for (an uncovered pair of feet makes
+the silhouette terms pull the body towards the camera, where its legs reach lower in the image).
+Radii are fixed fractions of the segment lengths of one reference pose, so the model scales with
+the skeleton it is built from.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ CONE_NAMES = ("torso", "head", "lupperarm", "llowerarm", "rupperarm", "rlowerarm
 #  "lhip", "lknee", "lankle", "rhip", "rknee", "rankle").
 CONE_MARKERS = np.array([(0, 1), (1, 2), (3, 4), (4, 5), (6, 7), (7, 8),
                          (9, 10), (10, 11), (12, 13), (13, 14)], dtype=np.intp)
+ANKLES = np.array([11, 14], dtype=np.intp)
+"""The ankle markers, where the calves' axes turn down to the soles."""
 # (start, end) radius as a fraction of the cone's own length: a torso about 24 cm across, a
 # neck-and-head cone widening to the skull, arms and legs tapering towards the hands and feet.
 RADIUS_FRACTIONS = np.array([
@@ -61,9 +66,16 @@ class BodyModel:
         return BodyModel(self.radii * radius_scale,
                          self.sole_mm if sole_mm is None else float(sole_mm))
 
+    def cone_points(self, markers: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+        """The markers (..., 15, 3) mm with the ankles lowered ``sole_mm`` to the soles: the
+        points the cones run between."""
+        points = np.array(markers, dtype=dtype)
+        points[..., ANKLES, 1] -= dtype(self.sole_mm)
+        return points
+
     def cones(self, markers: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(starts (..., 10, 3), ends (..., 10, 3), r0 (10,), r1 (10,)) for markers (..., 15, 3)."""
-        markers = np.asarray(markers)
+        markers = self.cone_points(markers)
         return (markers[..., CONE_MARKERS[:, 0], :], markers[..., CONE_MARKERS[:, 1], :],
                 self.radii[:, 0], self.radii[:, 1])
 

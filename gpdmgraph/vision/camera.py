@@ -194,14 +194,16 @@ class Camera:
     @classmethod
     def default_for(cls, path_points: np.ndarray, width: int = 640, height: int = 480,
                     fps: float = 60.0, distance: float = 4500.0, height_mm: float = 1500.0,
-                    azimuth_deg: float = 60.0, max_focal: float = 900.0,
+                    azimuth_deg: float = 30.0, max_focal: float = 900.0,
                     margin_px: float = 24.0) -> Camera:
         """A HumanEva-like camera that keeps a subject's whole path in view.
 
         The camera stands ``height_mm`` above the ground, ``distance`` mm from the middle of
         the path (root positions (T, 3) mm), looking across the path's main direction turned by
-        ``azimuth_deg`` (a three-quarter view, so that both arms and both legs show). The
-        focal length is the largest (at most ``max_focal``) that keeps a 1.9 m tall, 0.9 m wide
+        ``azimuth_deg`` (0 is a side view, 90 looks along the path). The default 30 sees the
+        subject cross the view diagonally, both arms and both legs showing, with most of the
+        path across the line of sight, which a monocular view measures far better than depth.
+        The focal length is the largest (at most ``max_focal``) that keeps a 1.9 m tall, 0.9 m wide
         box around every path point ``margin_px`` inside the image.
         """
         path = np.asarray(path_points, dtype=np.float64).reshape(-1, 3)

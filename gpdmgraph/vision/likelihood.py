@@ -1,8 +1,9 @@
 """Edge + bidirectional silhouette log-likelihood of many poses at once (HumanEva baseline).
 
 For P poses (markers (P, 15, 3) mm) the 10 cones are projected to image trapezoids: the cone's
-axis between its two projected markers, with half-widths ``f * r / depth`` at each end. Three
-costs, each a mean in [0, 1] (Deutscher and Reid; Sigal, Balan and Black 2010):
+axis between its two projected end points (markers, the calves ending at the soles), with
+half-widths ``f * r / depth`` at each end. Three costs, each a mean in [0, 1] (Deutscher and
+Reid; Sigal, Balan and Black 2010):
 
 * edge: ``(1 - e)^2`` averaged over points on each trapezoid's two long sides, read off the
   blurred edge map;
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpdmgraph.vision.body import CONE_MARKERS, BodyModel
+from gpdmgraph.vision.body import ANKLES, CONE_MARKERS, BodyModel
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.observe import Observation
 
@@ -73,7 +74,7 @@ class ProjectedCones:
 
 def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
     """Project the cones of markers (P, 15, 3) mm to image trapezoids."""
-    m = np.asarray(markers, dtype=np.float32).reshape(-1, 15, 3)
+    m = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)
     cam = camera.to_camera(m)
     pix = camera.project_camera(cam)
     depth = np.maximum(cam[..., 2], np.float32(1.0))
@@ -225,9 +226,7 @@ def ground_cost(markers: np.ndarray, obs: Observation, camera: Camera, body: Bod
     axis moves its soles up or down the image while its outline hardly changes, so this term
     pins the depth that the silhouette and edge terms leave nearly free.
     """
-    m = np.asarray(markers, dtype=np.float32).reshape(-1, 15, 3)
-    soles = m[:, [11, 14]].copy()
-    soles[..., 1] -= np.float32(body.sole_mm)
+    soles = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)[:, ANKLES]
     pix = camera.project(soles)                                             # (P, 2, 2)
     distance = _gather(obs.floor_px, pix[..., 0], pix[..., 1])
     cap = np.float32(settings.ground_cap_px)
