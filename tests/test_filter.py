@@ -156,3 +156,45 @@ def test_a_root_given_by_the_user_is_used(capture):
     pf.init(root=RootStart(1000.0, -500.0, 0.5))
     assert np.allclose(pf.state.ground, [1000.0, -500.0])
     assert np.allclose(pf.state.heading, 0.5)
+
+
+def test_height_calibration_puts_a_floating_model_back_on_the_floor(capture):
+    _, motion, spec, observations, camera, truth = capture
+    poses = spec.encode(motion)
+    floating = poses.copy()
+    floating[:, spec.dim - 6] += 25.0      # a model whose training trials stood 25 mm higher
+
+    def first_markers(calibrate: bool) -> np.ndarray:
+        settings = FilterSettings(particles=50, calibrate_height=calibrate, speed_noise=0.0,
+                                  init_speed_spread=0.0, init_ground_noise_mm=0.0,
+                                  init_heading_noise_rad=0.0)
+        pf = ParticleFilter(TruthReplay(spec, floating), observations, camera,
+                            settings=settings, rng=np.random.default_rng(0),
+                            truth_markers=truth.markers, truth_poses=poses)
+        pf.init()
+        return pf.state.markers[0]
+
+    raised = first_markers(False) - truth.markers[0]
+    np.testing.assert_allclose(raised[:, 1], 25.0, atol=1e-6)
+    np.testing.assert_allclose(first_markers(True), truth.markers[0], atol=1e-6)
+
+
+def test_speed_scales_multiply_the_ground_step_and_start_at_one_without_spread(capture):
+    _, motion, spec, _, _, _ = capture
+    X = spec.encode(motion)[:5]
+    ground, heading = np.zeros((5, 2)), np.full(5, 0.3)
+    g1, h1 = move_roots(X, ground, heading, spec.fps)
+    g2, h2 = move_roots(X, ground, heading, spec.fps, np.full(5, 0.5))
+    np.testing.assert_allclose(g2, 0.5 * g1)
+    np.testing.assert_allclose(h2, h1)
+    pf = replay_filter(capture, STILL)
+    pf.init()
+    assert np.all(pf.state.speed == 1.0)
+    walk = replay_filter(capture, FilterSettings(particles=400, speed_noise=0.05,
+                                                  init_speed_spread=0.0))
+    walk.init()
+    assert np.all(walk.state.speed == 1.0)
+    for _ in STAGES:
+        walk.step_stage()
+    # one frame of the random walk on the log scale
+    assert np.log(walk.state.speed).std() == pytest.approx(0.05, rel=0.15)
