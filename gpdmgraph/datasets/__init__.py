@@ -88,7 +88,7 @@ PROTOCOLS: dict[str, Protocol] = {
     "walking": Protocol("walking", (Clip("07_01"), Clip("07_02")), Clip("07_05", (1, 150))),
     "jogging": Protocol("jogging", (Clip("jog_014"), Clip("jog_015"), Clip("jog_016")),
                         Clip("jog_017")),
-    "gesture": Protocol("gesture", (Clip("135_06", (1, 420)),), Clip("135_06", (751, 900))),
+    "gesture": Protocol("gesture", (Clip("135_06", (1, 420)),), Clip("135_06", (421, 570))),
 }
 """ARCHITECTURE section 5: the paper's Table 2 adapted to the bundled data."""
 
