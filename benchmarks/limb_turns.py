@@ -1,0 +1,91 @@
+"""Does the true pose beat every single-limb turn, and which lost turns could any image tell?
+
+Renders the walking test capture (CMU 07_05 frames 1-150 at 60 Hz, the default camera) and, for
+every third frame, turns each of the 8 limbs by +-20 degrees about its joint, across the line of
+sight (as ``tests/test_likelihood.py``). For each turn it scores the turned markers against the
+true ones with the likelihood, and renders the turned body noise-free to count the pixels the turn
+changes in the image. A turn that changes (almost) no pixel is one no image likelihood can see:
+the limb stays hidden behind the body.
+
+    python benchmarks/limb_turns.py
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from gpdmgraph import datasets
+from gpdmgraph.motion import landmark_indices
+from gpdmgraph.track.capture import render_motion
+from gpdmgraph.vision.body import BodyModel
+from gpdmgraph.vision.bundle import CaptureBundle
+from gpdmgraph.vision.likelihood import log_likelihood
+from gpdmgraph.vision.render import RenderSettings, body_scale, render_frame
+
+# limb: (joint landmark it turns about, landmarks that move with it: markers, then hand or toe)
+LIMBS = {"lupperarm": (3, [4, 5, 16]), "llowerarm": (4, [5, 16]), "rupperarm": (6, [7, 8, 17]),
+         "rlowerarm": (7, [8, 17]), "lthigh": (9, [10, 11, 18]), "lcalf": (10, [11, 18]),
+         "rthigh": (12, [13, 14, 19]), "rcalf": (13, [14, 19])}
+CHANGED_PX = (0, 50, 100, 200)
+
+
+def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    x, y, z = axis / np.linalg.norm(axis)
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
+
+
+def turns(landmarks: np.ndarray, eye: np.ndarray) -> np.ndarray:
+    """(16, 20, 3): each limb turned by +20 and -20 degrees."""
+    out = []
+    for joint, moved in LIMBS.values():
+        limb = landmarks[moved[0]] - landmarks[joint]
+        axis = np.cross(limb, np.cross(limb, landmarks[joint] - eye))
+        for sign in (1.0, -1.0):
+            turned = landmarks.copy()
+            turn = rotation(axis, sign * np.radians(20))
+            turned[moved] = (landmarks[moved] - landmarks[joint]) @ turn.T + landmarks[joint]
+            out.append(turned)
+    return np.array(out)
+
+
+def main() -> None:
+    motion = datasets.protocol("walking").test_motion()
+    landmarks = motion.joint_positions()[:, landmark_indices(motion.skeleton)]
+    scale = body_scale(landmarks)
+    quiet, rng = RenderSettings(noise_sigma=0.0), np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        bundle = CaptureBundle.open(render_motion(motion, Path(tmp) / "walk", seed=0))
+        camera = bundle.camera
+        background = cv2.imread(str(bundle.path / "background.png")).astype(np.float32)
+        body = BodyModel.from_markers(landmarks[:, :15])
+        wins, changed = [], []
+        for t in range(0, len(landmarks), 3):
+            variants = turns(landmarks[t], camera.center)
+            markers = np.concatenate([landmarks[t][None, :15], variants[:, :15]])
+            ll = log_likelihood(markers, bundle.observation(t), camera, body)
+            wins.append(ll[0] > ll[1:])
+            image, _ = render_frame(landmarks[t], camera, background, rng, quiet, scale)
+            changed.append([int((np.abs(render_frame(v, camera, background, rng, quiet, scale)[0]
+                                        .astype(int) - image.astype(int)).max(axis=-1) > 12).sum())
+                            for v in variants])
+    wins, changed = np.array(wins), np.array(changed)
+    print(f"per (frame, limb, direction): truth wins {wins.mean():.3f}")
+    print(f"frames where truth beats all 16 turns: {wins.all(axis=1).mean():.2f}")
+    for px in CHANGED_PX:
+        seen = changed > px
+        frames = np.mean([w[s].all() for w, s in zip(wins, seen, strict=True)])
+        print(f"  counting only turns that change > {px:3d} px: {frames:.2f} "
+              f"({seen.sum()} of {seen.size} turns)")
+    names = [f"{name}{'+-'[k]}" for name in LIMBS for k in (0, 1)]
+    lost = [(t * 3, names[j], changed[t, j]) for t, j in zip(*np.nonzero(~wins), strict=True)]
+    print("lost turns (frame, limb, changed px):",
+          ", ".join(f"{f} {n} {c}" for f, n, c in lost))
+
+
+if __name__ == "__main__":
+    main()
