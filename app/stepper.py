@@ -123,6 +123,8 @@ class LiveStepper:
         return info
 
     def close(self) -> None:
+        if self.filter is not None:
+            self.filter.settle()
         if self.bundle is not None:
             self.bundle.close()
         self.filter = None

@@ -198,3 +198,18 @@ def test_speed_scales_multiply_the_ground_step_and_start_at_one_without_spread(c
         walk.step_stage()
     # one frame of the random walk on the log scale
     assert np.log(walk.state.speed).std() == pytest.approx(0.05, rel=0.15)
+
+
+def test_a_video_observed_a_frame_ahead_tracks_as_the_frames_themselves(capture):
+    path, motion, spec, observations, camera, truth = capture
+    poses = spec.encode(motion)
+
+    def run(source):
+        pf = ParticleFilter(TruthReplay(spec, poses), source, camera, settings=PLAIN,
+                            rng=np.random.default_rng(5), truth_markers=truth.markers,
+                            truth_poses=poses)
+        return pf.run()["estimate_markers"]
+
+    with CaptureBundle.open(path) as bundle:
+        from_video = run(bundle)
+    np.testing.assert_array_equal(from_video, run(observations))

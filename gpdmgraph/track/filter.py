@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
@@ -204,6 +205,7 @@ class ParticleFilter:
         self.stage = 0
         self._state: dict[str, np.ndarray] | None = None
         self._pending: dict[str, Any] = {}
+        self._ahead: tuple[int, Future] | None = None
 
     # ---- initialisation -------------------------------------------------------------------
     def init(self, pose: np.ndarray | None = None, root: RootStart | None = None) -> ParticleState:
@@ -214,6 +216,7 @@ class ParticleFilter:
         true markers (a rotation about the vertical and a shift on the ground).
         """
         s = self.settings
+        self.settle()
         if pose is None:
             pose = self._truth_pose()
         pose = np.asarray(pose, dtype=float).reshape(-1)
@@ -328,6 +331,7 @@ class ParticleFilter:
             self.step()
             if progress is not None:
                 progress(self.frame)
+        self.settle()
         return TrackingRun.from_records(self.records, self.settings, self.model,
                                         seconds=time.perf_counter() - start,
                                         truth_markers=self.truth_markers, **header)
@@ -346,7 +350,28 @@ class ParticleFilter:
 
     # ---- the five stages ------------------------------------------------------------------
     def _observation(self) -> Observation:
-        return self._observation_at(self.frame)
+        """This frame's observation; a video's next frame is then decoded and observed on a
+        worker thread (OpenCV releases the GIL) while this frame's five stages run."""
+        if not isinstance(self.observations, CaptureBundle):
+            return self._observation_at(self.frame)
+        ahead = self._ahead
+        if ahead is not None and ahead[0] == self.frame:
+            self._ahead = None
+            observation = ahead[1].result()
+        else:
+            self.settle()
+            observation = self._observation_at(self.frame)
+        if self.frame + 1 < self.n_frames:
+            self._ahead = (self.frame + 1,
+                           _prefetcher().submit(self._observation_at, self.frame + 1))
+        return observation
+
+    def settle(self) -> None:
+        """Wait for the frame being observed ahead, if any: call before closing the bundle or
+        reading it elsewhere (one video decoder is not safe to share between threads)."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None:
+            ahead[1].exception()
 
     def _observation_at(self, frame: int) -> Observation:
         if isinstance(self.observations, CaptureBundle):
@@ -423,6 +448,12 @@ class ParticleFilter:
         st["poses"] = np.asarray(self.model.decode(st["space"], st["z"]), dtype=float)
         st["poses"][:, self.spec.dim - len(ROOT_TERMS)] += self.height_offset
         st["markers"] = self.spec.markers(st["poses"], st["ground"], st["heading"])
+
+
+@functools.cache
+def _prefetcher() -> ThreadPoolExecutor:
+    """The one worker thread that observes the next video frame ahead of the filter."""
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpdmgraph-observe")
 
 
 @functools.cache
