@@ -59,3 +59,21 @@ def test_a_capture_without_truth_needs_an_initial_pose(bundle, tmp_path, capsys)
     assert main(["track", str(copy), "--method", "truth", "--init-pose", str(pose),
                  "--out", str(tmp_path / "z")]) == 2
     assert "pose.json" in capsys.readouterr().err
+
+
+def test_root_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, capsys):
+    from gpdmgraph.track.filter import FilterSettings
+    from gpdmgraph.track.run import TrackingRun
+
+    out = tmp_path / "still"
+    assert main(["track", str(bundle), "--method", "truth", "--particles", "50",
+                 "--speed-noise", "0", "--speed-spread", "0", "--ground-noise", "4",
+                 "--no-height-calibration", "--out", str(out)]) == 0
+    run = TrackingRun.load(str(out) + ".run.npz")
+    settings = FilterSettings.from_dict(run.header["settings"])
+    assert (settings.speed_noise, settings.init_speed_spread, settings.ground_noise_mm,
+            settings.calibrate_height) == (0.0, 0.0, 4.0, False)
+    capsys.readouterr()
+    assert main(["track", str(bundle), "--method", "truth", "--speed-noise", "-1",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "--speed-noise" in capsys.readouterr().err

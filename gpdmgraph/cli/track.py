@@ -30,6 +30,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--annealing", type=int, default=1, metavar="L",
                         help="annealing layers per frame (default 1: none)")
+    defaults = FilterSettings()
+    parser.add_argument("--speed-noise", type=float, default=defaults.speed_noise, metavar="S",
+                        help="per-frame random walk of each particle's log speed scale, which "
+                             "lets the root go faster or slower than the model's training "
+                             f"motions (default {defaults.speed_noise}; 0 with "
+                             "--speed-spread 0 keeps the decoded speed)")
+    parser.add_argument("--speed-spread", type=float, default=defaults.init_speed_spread,
+                        metavar="S", help="spread of the initial log speed scales "
+                                          f"(default {defaults.init_speed_spread})")
+    parser.add_argument("--ground-noise", type=float, default=defaults.ground_noise_mm,
+                        metavar="MM", help="per-frame diffusion of each particle's position on "
+                                           f"the ground (default {defaults.ground_noise_mm} mm)")
+    parser.add_argument("--no-height-calibration", action="store_true",
+                        help="keep the model's own floor level instead of matching its lowest "
+                             "ankle to the initial pose's")
     parser.add_argument("--init-pose", metavar="JSON",
                         help='initial pose {"pose": [...], "ground": [x, z], "heading": rad}')
     parser.add_argument("--out", metavar="RUN", required=True,
@@ -41,7 +56,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> dict:
     if args.particles < 1 or args.annealing < 1:
         raise InputError("--particles and --annealing must be at least 1")
-    settings = FilterSettings(particles=args.particles, annealing_layers=args.annealing)
+    for flag, value in (("--speed-noise", args.speed_noise), ("--speed-spread", args.speed_spread),
+                        ("--ground-noise", args.ground_noise)):
+        if not value >= 0:
+            raise InputError(f"{flag} must be a number >= 0, got {value}")
+    settings = FilterSettings(particles=args.particles, annealing_layers=args.annealing,
+                              speed_noise=args.speed_noise, init_speed_spread=args.speed_spread,
+                              ground_noise_mm=args.ground_noise,
+                              calibrate_height=not args.no_height_calibration)
     initial = InitialPose.load(args.init_pose) if args.init_pose else None
     with CaptureBundle.open(args.bundle) as bundle:
         total = bundle.n_frames
