@@ -403,7 +403,9 @@ class Gui:
         self.live_status.content = (f"**live frame** {info['frame']}  \n**stage** "
                                     f"{info['stage']} ({info['ms']:.1f} ms)  \n"
                                     f"**started from** {info['start']}  \n"
-                                    f"**ESS** {info['ess']:.1f}")
+                                    f"**ESS** {info['ess']:.1f}  \n"
+                                    f"**speed scale** {info['speed']:.2f} ± "
+                                    f"{info['speed_spread']:.2f}")
         return info
 
     # -- export -----------------------------------------------------------------------------

@@ -99,11 +99,15 @@ class LiveStepper:
 
     def _info(self, frame: int, stage: str, seconds: float, state) -> dict:
         w = state.weights
+        speed = np.sum(w * state.speed)
+        spread = np.sqrt(np.sum(w * (state.speed - speed) ** 2))
         return {"frame": frame, "stage": stage, "ms": 1000.0 * seconds,
-                "start": self.started_from, "ess": float(1.0 / np.sum(w * w))}
+                "start": self.started_from, "ess": float(1.0 / np.sum(w * w)),
+                "speed": float(speed), "speed_spread": float(spread)}
 
     def next_stage(self) -> dict:
-        """Run the next stage and redraw; returns {frame, stage, ms, start, ess}."""
+        """Run the next stage and redraw; returns {frame, stage, ms, start, ess, speed,
+        speed_spread} (the weighted mean and spread of the particles' speed scales)."""
         with self.lock:
             if self.filter is None:
                 raise InputError("start the live filter first")

@@ -102,6 +102,9 @@ def test_live_filter_steps_one_stage_at_a_time(scene: SceneView) -> None:
     assert (info["frame"], info["stage"], info["start"]) == (1, "likelihood",
                                                              "the true first pose")
     assert 1.0 <= info["ess"] <= scene.run.n_particles
+    # the particles' speed scales start log-normal around 1 with a spread of about 0.2
+    assert 0.8 < first["speed"] < 1.25 and 0.1 < first["speed_spread"] < 0.35
+    assert 0.5 < info["speed"] < 2.0 and info["speed_spread"] > 0.0
     assert not np.array_equal(scene._handles["particles"].colors, before)
     stepper.close()
 

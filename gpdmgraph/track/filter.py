@@ -206,6 +206,8 @@ class ParticleFilter:
         self._state: dict[str, np.ndarray] | None = None
         self._pending: dict[str, Any] = {}
         self._ahead: tuple[int, Future] | None = None
+        self.height_offset = 0.0
+        """mm added to every decoded pose's root height (``calibrate_height``, set by init)."""
 
     # ---- initialisation -------------------------------------------------------------------
     def init(self, pose: np.ndarray | None = None, root: RootStart | None = None) -> ParticleState:
