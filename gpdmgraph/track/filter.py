@@ -454,8 +454,10 @@ class ParticleFilter:
 
 @functools.cache
 def _prefetcher() -> ThreadPoolExecutor:
-    """The one worker thread that observes the next video frame ahead of the filter."""
-    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpdmgraph-observe")
+    """The worker threads that observe the next video frame ahead of each filter; a filter has
+    at most one frame ahead, so filters running side by side (the app's jobs) do not queue
+    behind each other until there are more of them than workers."""
+    return ThreadPoolExecutor(max_workers=4, thread_name_prefix="gpdmgraph-observe")
 
 
 @functools.cache
