@@ -1,8 +1,9 @@
 """Does the true pose beat every single-limb turn, and which lost turns could any image tell?
 
 Renders the walking test capture (CMU 07_05 frames 1-150 at 60 Hz, the default camera) and, for
-every third frame, turns each of the 8 limbs by +-20 degrees about its joint, across the line of
-sight (as ``tests/test_likelihood.py``). For each turn it scores the turned markers against the
+every third frame, turns each of the 8 limb segments by +-20 degrees about its joint, across the
+line of sight (as ``tests/test_likelihood.py``); a turned upper arm or thigh carries the rest of
+its limb along. For each turn it scores the turned markers against the
 true ones with the likelihood, and renders the turned body noise-free to count the pixels the turn
 changes in the image. A turn that changes (almost) no pixel is one no image likelihood can see:
 the limb stays hidden behind the body.
@@ -76,6 +77,10 @@ def main() -> None:
     wins, changed = np.array(wins), np.array(changed)
     print(f"per (frame, limb, direction): truth wins {wins.mean():.3f}")
     print(f"frames where truth beats all 16 turns: {wins.all(axis=1).mean():.2f}")
+    whole = [2 * i + k for i, name in enumerate(LIMBS) for k in (0, 1)
+             if name.endswith(("upperarm", "thigh"))]
+    print(f"  turning whole limbs only (arm at the shoulder, leg at the hip): "
+          f"{wins[:, whole].all(axis=1).mean():.2f}")
     for px in CHANGED_PX:
         seen = changed > px
         frames = np.mean([w[s].all() for w, s in zip(wins, seen, strict=True)])
