@@ -83,6 +83,14 @@ def test_jump_probability_depends_on_the_state(graph, data):
     p_mid = graph.jump_probability(np.array([0]), midway)[0]
     assert p_at > 0.25
     assert p_mid < 0.02 * p_at
+    # The rates come from the settings as they are (a graph whose settings change follows them).
+    saved = graph.settings
+    try:
+        graph.settings = replace(saved, jump_rate=0.5 * saved.jump_rate)
+        halved = graph.jump_probability(np.array([k]), at_candidate)[0]
+    finally:
+        graph.settings = saved
+    assert halved == pytest.approx(0.5 * p_at, rel=0.05)
     # The switching baseline's probability is the same everywhere.
     sw = SwitchingGPDM.from_graph(graph, switch_probability=0.1)
     poses = np.vstack([at_candidate, midway])

@@ -93,7 +93,7 @@ class _Exits:
 
     quats: np.ndarray  # (E, M, 4) trigger poses' joint quaternions
     allowed: np.ndarray  # (K, E) bool, whether a particle in space k may take exit e
-    rate: np.ndarray  # (E,) probability at distance 0
+    is_link: np.ndarray  # (E,) bool, a segment-end link (else a candidate)
     to_space: np.ndarray  # (E,) destination space
     to_latent: np.ndarray  # (E, d) destination latent point
 
@@ -256,7 +256,7 @@ class GPDMGraph(_Spaces):
         self._exits = self._build_exits()
 
     def _build_exits(self) -> _Exits:
-        K, c, s = self.n_spaces, self.candidates, self.settings
+        K, c = self.n_spaces, self.candidates
         link_from, link_to = self.links[:, 0], self.links[:, 1]
         trigger = np.vstack([c.poses] + [self.gpdms[k].Y_[-1:] for k in link_from])
         allowed = np.concatenate([c.space[None, :] != np.arange(K)[:, None],
@@ -266,7 +266,7 @@ class GPDMGraph(_Spaces):
         return _Exits(
             quats=self.spec.joint_quaternions(trigger.reshape(-1, self.spec.dim)),
             allowed=allowed,
-            rate=np.concatenate([np.full(len(c), s.jump_rate), np.full(len(link_to), s.link_rate)]),
+            is_link=np.arange(len(c) + len(link_to)) >= len(c),
             to_space=np.concatenate([c.space, link_to]).astype(np.int64),
             to_latent=to_latent,
         )
@@ -280,7 +280,9 @@ class GPDMGraph(_Spaces):
         """(P, E) probability of each exit (I candidates, then the links) for each particle."""
         e, s = self._exits, self.settings
         dist = self._distances(e.quats, self.spec.joint_quaternions(np.atleast_2d(poses)))
-        p = e.rate * np.exp(-dist / s.jump_scale)
+        # rates from the settings as they are now, so a changed TransitionSettings takes effect
+        rate = np.where(e.is_link, s.link_rate, s.jump_rate)
+        p = rate * np.exp(-dist / s.jump_scale)
         return np.where((dist < s.jump_threshold) & e.allowed[np.asarray(space)], p, 0.0)
 
     def jump_probability(self, space: np.ndarray, poses: np.ndarray) -> np.ndarray:
@@ -293,7 +295,7 @@ class GPDMGraph(_Spaces):
         space = np.asarray(space, dtype=np.int64)
         new_space, new_z = space.copy(), np.array(z, dtype=float, copy=True)
         counts = np.zeros((self.n_spaces, self.n_spaces), dtype=np.int64)
-        if self._exits.rate.size == 0:
+        if self._exits.is_link.size == 0:
             return new_space, new_z, counts
         p = self.exit_probabilities(space, poses)
         leave = rng.random(len(space)) < 1.0 - np.prod(1.0 - p, axis=1)
