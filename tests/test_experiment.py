@@ -26,6 +26,7 @@ def test_cell_runs_on_a_dask_cluster_and_resumes(cluster, tmp_path):
     assert result["protocol"] == "walking" and result["method"] == "gpdm"
     assert result["frames"] == 150 and result["particles"] == 40
     assert 0.0 < result["mean_error_mm"] < 1000.0
+    assert 0.0 < result["root_error_mm"] < 1000.0 and 0.0 < result["pose_error_mm"] < 1000.0
     path = tmp_path / "cells" / "walking-gpdm-s0.json"
     assert json.loads(path.read_text()) == result
     stamp = path.stat().st_mtime_ns
@@ -33,4 +34,6 @@ def test_cell_runs_on_a_dask_cluster_and_resumes(cluster, tmp_path):
     assert again == [result] and path.stat().st_mtime_ns == stamp
     rows, markdown = table(collect(tmp_path))
     assert "walking" in markdown and "44.16" in markdown
-    assert rows
+    assert rows and rows[0]["root_error_mm"] == pytest.approx(result["root_error_mm"])
+    split = f"{result['root_error_mm']:.1f} / {result['pose_error_mm']:.1f}"
+    assert f"| walking | {split} | — | — |" in markdown

@@ -24,6 +24,7 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
 from gpdmgraph.track.capture import render_motion
+from gpdmgraph.track.evaluate import error_split
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.track.session import track_bundle
@@ -81,10 +82,12 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000) -> dict[str
     bundle = render_motion(motion, out / f"{cell.name}-bundle", seed=cell.seed, spec=model.spec)
     run = track_bundle(bundle, model_path, cell.method, FilterSettings(particles=particles),
                        cell.seed, out / cell.name)
+    root_mm, pose_mm = error_split(run["estimate_markers"], run["truth_markers"])
     result = {"protocol": cell.protocol, "method": cell.method, "seed": cell.seed,
               "particles": particles, "frames": run.n_frames,
               "spaces": run.header["spaces"],
               "mean_error_mm": float(run["error_mm"].mean()),
+              "root_error_mm": round(root_mm, 2), "pose_error_mm": round(pose_mm, 2),
               "median_error_mm": float(np.median(run["error_mm"])),
               "train_seconds": round(train_seconds, 2), "track_seconds": round(run.seconds, 2),
               "fps": round(run.fps, 2), "run": str(out / f"{cell.name}.run.npz")}
@@ -133,17 +136,22 @@ def collect(out_dir: str | Path) -> list[dict[str, Any]]:
 
 def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]:
     """Rows (one per protocol and method: mean over seeds) and the Markdown table beside the
-    paper's Table 3."""
+    paper's Table 3, then a second table splitting each mean into root and pose error."""
     rows = []
     for protocol in PROTOCOLS:
         for method in METHODS:
-            errors = [r["mean_error_mm"] for r in results
-                      if r["protocol"] == protocol and r["method"] == method]
-            if errors:
-                rows.append({"protocol": protocol, "method": method, "seeds": len(errors),
-                             "mean_error_mm": round(float(np.mean(errors)), 2),
-                             "std_error_mm": round(float(np.std(errors)), 2),
-                             "paper_mm": PAPER_TABLE3[protocol][method]})
+            mine = [r for r in results if r["protocol"] == protocol and r["method"] == method]
+            if not mine:
+                continue
+            errors = [r["mean_error_mm"] for r in mine]
+            row = {"protocol": protocol, "method": method, "seeds": len(errors),
+                   "mean_error_mm": round(float(np.mean(errors)), 2),
+                   "std_error_mm": round(float(np.std(errors)), 2),
+                   "paper_mm": PAPER_TABLE3[protocol][method]}
+            if all("root_error_mm" in r for r in mine):   # cells of older runs lack the split
+                for key in ("root_error_mm", "pose_error_mm"):
+                    row[key] = round(float(np.mean([r[key] for r in mine])), 2)
+            rows.append(row)
     lines = ["| motion | GPDM (ours) | switching GPDM (ours) | GPDM graph (ours) | "
              "GPDM (paper) | switching (paper) | graph (paper) |",
              "|---|---|---|---|---|---|---|"]
@@ -156,6 +164,17 @@ def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]
                     for m in ("gpdm", "switching", "graph")]
         paper = [f"{PAPER_TABLE3[protocol][m]:.2f} mm" for m in ("gpdm", "switching", "graph")]
         lines.append(f"| {protocol} | " + " | ".join(cells_md + paper) + " |")
+    split = [r for r in rows if "root_error_mm" in r]
+    if split:
+        lines += ["", "Where the error is: root (pelvis distance on the ground) / pose (markers "
+                  "relative to the pelvis), mm, mean over seeds:", "",
+                  "| motion | GPDM | switching GPDM | GPDM graph |", "|---|---|---|---|"]
+        for protocol in PROTOCOLS:
+            mine = {r["method"]: r for r in split if r["protocol"] == protocol}
+            if mine:
+                lines.append(f"| {protocol} | " + " | ".join(
+                    f"{mine[m]['root_error_mm']:.1f} / {mine[m]['pose_error_mm']:.1f}"
+                    if m in mine else "—" for m in ("gpdm", "switching", "graph")) + " |")
     return rows, "\n".join(lines) + "\n"
 
 
