@@ -82,6 +82,19 @@ def test_render_command(tmp_path, capsys):
                       "bundle": str(out)}
     bundle = CaptureBundle.open(out)
     assert len(bundle) == 20 and bundle.truth.extra["poses"].shape[0] == 20
+    # --azimuth turns the camera about the path: at 90 it looks along the walk, so the walk
+    # goes mostly in depth, at 0 (a side view) mostly across the image
+    views = {}
+    for azimuth in (0, 90):
+        path = tmp_path / f"az{azimuth}"
+        assert main(["render", "07_05", "--frames", "1:20", "--azimuth", str(azimuth),
+                     "--out", str(path)]) == 0
+        views[azimuth] = CaptureBundle.open(path)
+    for azimuth, seen in views.items():
+        depth = seen.camera.to_camera(seen.truth.root)[:, 2]
+        across = seen.camera.project(seen.truth.root)[:, 0]
+        moved_in_depth = abs(depth[-1] - depth[0]) > 200.0
+        assert moved_in_depth == (azimuth == 90), (azimuth, depth[[0, -1]], across[[0, -1]])
 
 
 def test_render_command_bad_input_exits_2(tmp_path, capsys):

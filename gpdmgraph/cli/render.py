@@ -21,6 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("mocap", metavar="MOCAP", help="an .amc or .bvh file, or a bundled name")
     add_mocap_options(parser, fps_default=60.0)
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--azimuth", type=float, default=30.0, metavar="DEG",
+                        help="camera direction against the path: 0 a side view, 90 looking along "
+                             "the path (default 30, the subject crossing the view diagonally)")
     parser.add_argument("--out", metavar="BUNDLE", required=True, help="bundle folder to write")
     add_json_flag(parser)
     parser.set_defaults(func=run)
@@ -30,7 +33,8 @@ def run(args: argparse.Namespace) -> dict:
     motion = load_mocap(args.mocap, args)
     update, close = progress_callback(motion.n_frames, "render")
     try:
-        bundle = render_motion(motion, args.out, seed=args.seed, progress=update)
+        bundle = render_motion(motion, args.out, seed=args.seed, progress=update,
+                               azimuth_deg=args.azimuth)
     finally:
         close()
     camera = Camera.load(bundle / "camera.json")

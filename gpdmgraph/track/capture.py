@@ -16,12 +16,15 @@ from gpdmgraph.vision.render import render_capture
 
 
 def render_motion(motion: Motion, out: str | Path, seed: int, spec: FeatureSpec | None = None,
-                  progress: Callable[[int], None] | None = None) -> Path:
-    """A bundle of ``motion`` seen by the default HumanEva-like camera; truth poses use
-    ``spec`` (default: a spec fitted to the motion itself)."""
+                  progress: Callable[[int], None] | None = None,
+                  azimuth_deg: float | None = None) -> Path:
+    """A bundle of ``motion`` seen by the default HumanEva-like camera (turned to
+    ``azimuth_deg`` when given, see :meth:`Camera.default_for`); truth poses use ``spec``
+    (default: a spec fitted to the motion itself)."""
     spec = FeatureSpec.fit([motion]) if spec is None else spec
     landmarks = motion.joint_positions()[:, landmark_indices(motion.skeleton)]
-    camera = Camera.default_for(motion.root_positions, fps=motion.fps)
+    view = {} if azimuth_deg is None else {"azimuth_deg": float(azimuth_deg)}
+    camera = Camera.default_for(motion.root_positions, fps=motion.fps, **view)
     return render_capture(landmarks, camera, out, seed=seed, root=motion.root_positions,
                           frames=motion.frame_numbers, source=motion.source,
                           extra_truth={"poses": spec.encode(motion), **spec.to_arrays()},
