@@ -4,7 +4,8 @@ Trains the protocol's GPDM graph (seed 0) and decodes a dense set of latent poin
 each training point, and 20 points around each (Gaussian, 5 % of the space's latent spread). For
 every test frame it picks the decoded pose whose 15 markers (relative to the pelvis) are nearest
 the true ones: an oracle that no filter can beat with these poses. It prints the oracle's mean
-pose error (mm) and the forward speed those poses decode against the test motion's.
+pose error (mm), and the forward speed and floor level (lowest ankle) of those poses against the
+test motion's; and how far (Eq. 8) each test pose is from the nearest training pose.
 
     python benchmarks/pose_floor.py [walking|jogging|gesture]
 """
@@ -18,6 +19,8 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.graph.model import learn_model
 from gpdmgraph.graph.segment import SegmentSettings
+from gpdmgraph.motion.distance import joint_weights, quat_distance
+from gpdmgraph.vision.body import ANKLES
 
 AROUND = 20
 """Latent points drawn around each training point."""
@@ -45,6 +48,10 @@ def main() -> None:
         markers = spec.markers(poses, np.zeros((len(poses), 2)), np.zeros(len(poses)))
         return markers - markers[:, :1]
 
+    def lowest_ankle(poses: np.ndarray) -> float:
+        markers = spec.markers(poses, np.zeros((len(poses), 2)), np.zeros(len(poses)))
+        return float(np.median(markers[:, ANKLES, 1].min(axis=1)))
+
     candidates, truth = relative(decoded), relative(test)
     errors = np.array([np.linalg.norm(candidates - t, axis=-1).mean(axis=-1) for t in truth])
     best = errors.argmin(axis=1)
@@ -54,6 +61,13 @@ def main() -> None:
           f"{errors.min(axis=1).mean():.1f} mm")
     print(f"  forward speed: decoded by the oracle's poses {decoded[best, -3].mean():.0f} mm/s, "
           f"test motion {test[:, -3].mean():.0f} mm/s")
+    training = np.vstack([g.Y_ for g in model.gpdms])
+    nearest = quat_distance(spec.joint_quaternions(test), spec.joint_quaternions(training),
+                            joint_weights(spec)).min(axis=1)
+    print(f"  Eq. 8 distance of each test pose to the nearest training pose: median "
+          f"{np.median(nearest):.3f}, largest {nearest.max():.3f}")
+    print(f"  lowest ankle above the floor (median over the frames): the oracle's poses "
+          f"{lowest_ankle(decoded[best]):.0f} mm, test motion {lowest_ankle(test):.0f} mm")
 
 
 if __name__ == "__main__":
