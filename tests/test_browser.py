@@ -10,7 +10,7 @@ import socket
 import time
 from pathlib import Path
 
-import httpx
+import httpx2 as httpx
 import numpy as np
 import pytest
 from test_api import RUN_ID, make_small_run
