@@ -55,8 +55,10 @@ def test_crash_mid_write_keeps_the_table(tmp_path: Path) -> None:
     path = tmp_path / "a.sqlite"
     store = AnnotationStore(path)
     store.add({"run": "r", "frame": 1, "label": "before"})
-    process = multiprocessing.get_context("fork").Process(target=_crash_mid_write,
-                                                          args=(str(path),))
+    # spawn, not fork: a child forked from a process that has used SQLite can inherit its lock
+    # bookkeeping and fail with "disk I/O error" (seen once in CI); real clients are separate
+    process = multiprocessing.get_context("spawn").Process(target=_crash_mid_write,
+                                                           args=(str(path),))
     process.start()
     process.join(20)
     assert process.exitcode == 1
@@ -74,7 +76,7 @@ def _writer(path: str, client: int, n: int) -> None:
 def test_two_clients_writing_at_once(tmp_path: Path) -> None:
     path = tmp_path / "a.sqlite"
     AnnotationStore(path)
-    ctx = multiprocessing.get_context("fork")
+    ctx = multiprocessing.get_context("spawn")
     processes = [ctx.Process(target=_writer, args=(str(path), c, 60)) for c in (1, 2)]
     for p in processes:
         p.start()
