@@ -27,6 +27,7 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure
 from gpdmgraph.motion import landmark_indices
+from gpdmgraph.motion.rotations import rotvec_to_matrix
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.vision.body import BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle
@@ -40,12 +41,6 @@ LIMBS = {"lupperarm": (3, [4, 5, 16]), "llowerarm": (4, [5, 16]), "rupperarm": (
 CHANGED_PX = (0, 50, 100, 200)
 
 
-def rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    x, y, z = axis / np.linalg.norm(axis)
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
-
-
 def turns(landmarks: np.ndarray, eye: np.ndarray) -> np.ndarray:
     """(16, 20, 3): each limb turned by +20 and -20 degrees."""
     out = []
@@ -54,7 +49,7 @@ def turns(landmarks: np.ndarray, eye: np.ndarray) -> np.ndarray:
         axis = np.cross(limb, np.cross(limb, landmarks[joint] - eye))
         for sign in (1.0, -1.0):
             turned = landmarks.copy()
-            turn = rotation(axis, sign * np.radians(20))
+            turn = rotvec_to_matrix(sign * np.radians(20) * axis / np.linalg.norm(axis))
             turned[moved] = (landmarks[moved] - landmarks[joint]) @ turn.T + landmarks[joint]
             out.append(turned)
     return np.array(out)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from vision_fixtures import walk_body, walk_bundle
 
+from gpdmgraph.motion.rotations import rotvec_to_matrix
 from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.likelihood import likelihood_terms, log_likelihood
 
@@ -12,12 +13,6 @@ from gpdmgraph.vision.likelihood import likelihood_terms, log_likelihood
 LIMBS = {"lupperarm": (3, [4, 5]), "llowerarm": (4, [5]), "rupperarm": (6, [7, 8]),
          "rlowerarm": (7, [8]), "lthigh": (9, [10, 11]), "lcalf": (10, [11]),
          "rthigh": (12, [13, 14]), "rcalf": (13, [14])}
-
-
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    x, y, z = axis / np.linalg.norm(axis)
-    k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
 
 
 def _limb_variants(markers: np.ndarray, eye: np.ndarray) -> np.ndarray:
@@ -29,7 +24,7 @@ def _limb_variants(markers: np.ndarray, eye: np.ndarray) -> np.ndarray:
         axis = np.cross(limb, np.cross(limb, markers[joint] - eye))
         for sign in (1.0, -1.0):
             v = markers.copy()
-            turn = _rotation(axis, sign * np.radians(20))
+            turn = rotvec_to_matrix(sign * np.radians(20) * axis / np.linalg.norm(axis))
             v[moved] = (markers[moved] - markers[joint]) @ turn.T + markers[joint]
             out.append(v)
     return np.array(out)

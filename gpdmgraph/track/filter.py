@@ -227,10 +227,10 @@ class ParticleFilter:
                               f"{self.spec.dim}")
         if root is None:
             root = self._truth_root(pose)
+        marks = self.spec.markers(pose[None], np.array([[root.x, root.z]]),
+                                  np.array([root.heading]))[0]
         if self.body is None:
-            marks = self.spec.markers(pose[None], np.array([[root.x, root.z]]),
-                                      np.array([root.heading]))
-            self.body = calibrate_body(BodyModel.from_markers(marks), marks[0],
+            self.body = calibrate_body(BodyModel.from_markers(marks), marks,
                                        self._observation_at(0), self.camera, s.likelihood)
         n = s.particles
         space, z = self.model.initial_particles(pose, n, self.rng)
@@ -243,7 +243,7 @@ class ParticleFilter:
         self.height_offset = 0.0
         self._map()
         if s.calibrate_height:
-            self.height_offset = self._height_offset(pose, root)
+            self.height_offset = self._height_offset(marks)
             self._map()
         self.records = []
         self.frame = 0
@@ -251,11 +251,10 @@ class ParticleFilter:
         self._pending = {"seconds": np.zeros(len(STAGES))}
         return self.state
 
-    def _height_offset(self, pose: np.ndarray, root: RootStart) -> float:
-        """Initial pose's lowest ankle height minus that of the model's initial particles."""
-        marks = self.spec.markers(pose[None], np.array([[root.x, root.z]]),
-                                  np.array([root.heading]))
-        target = float(marks[0, ANKLES, 1].min())
+    def _height_offset(self, initial_markers: np.ndarray) -> float:
+        """The initial pose's (markers (15, 3)) lowest ankle height minus the median of the
+        model's initial particles'."""
+        target = float(initial_markers[ANKLES, 1].min())
         decoded = self._state["markers"][:, ANKLES, 1].min(axis=1)
         return target - float(np.median(decoded))
 

@@ -23,10 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gpdmgraph.vision.body import ANKLES, CONE_MARKERS, BodyModel
+from gpdmgraph.vision.body import CONE_MARKERS, CONE_NAMES, BodyModel
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.observe import Observation
 
+CALVES = [CONE_NAMES.index("lcalf"), CONE_NAMES.index("rcalf")]
+"""The cones that end at the soles."""
 _BLOCK = 64  # poses per coverage block: keeps the (block, 40, N) product in cache
 
 
@@ -61,6 +63,7 @@ class ProjectedCones:
     """The 10 cones of P poses in the image (all float32, px)."""
 
     start: np.ndarray   # (P, 10, 2)
+    end: np.ndarray     # (P, 10, 2) (the calves' ends are the soles)
     axis: np.ndarray    # (P, 10, 2) unit direction start -> end
     length: np.ndarray  # (P, 10)
     r0: np.ndarray      # (P, 10) half-width at the start
@@ -87,7 +90,7 @@ def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> Proje
     length = np.sqrt((d * d).sum(axis=-1))
     length = np.maximum(length, np.float32(1e-3))
     mean_depth = 0.5 * (depth[:, CONE_MARKERS[:, 0]] + depth[:, CONE_MARKERS[:, 1]])
-    return ProjectedCones(a, d / length[..., None], length, r0, r1, mean_depth)
+    return ProjectedCones(a, b, d / length[..., None], length, r0, r1, mean_depth)
 
 
 def _gather(padded: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -215,19 +218,18 @@ def uncovered_cost(cones: ProjectedCones, obs: Observation,
     return 1.0 - covered
 
 
-def ground_cost(markers: np.ndarray, obs: Observation, camera: Camera, body: BodyModel,
+def ground_cost(cones: ProjectedCones, obs: Observation,
                 settings: LikelihoodSettings) -> np.ndarray:
     """(P,) ground-contact cost in [0, 1]: the depth cue of a monocular view.
 
-    The point ``body.sole_mm`` below each ankle marker is projected and its distance to the
-    nearest floor-contact pixel of the silhouette (the bottom of the feet) read off the
-    observation's distance map; the cost is the nearer foot's distance as a share of
+    The calves' projected ends are the soles (``body.sole_mm`` below the ankle markers); their
+    distance to the nearest floor-contact pixel of the silhouette (the bottom of the feet) is
+    read off the observation's distance map; the cost is the nearer foot's distance as a share of
     ``ground_cap_px`` (one foot may be in the air). Moving the body along the camera's depth
     axis moves its soles up or down the image while its outline hardly changes, so this term
     pins the depth that the silhouette and edge terms leave nearly free.
     """
-    soles = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)[:, ANKLES]
-    pix = camera.project(soles)                                             # (P, 2, 2)
+    pix = cones.end[:, CALVES]                                              # (P, 2, 2)
     distance = _gather(obs.floor_px, pix[..., 0], pix[..., 1])
     cap = np.float32(settings.ground_cap_px)
     return (np.minimum(distance, cap) / cap).min(axis=1)
@@ -241,7 +243,7 @@ def likelihood_terms(markers: np.ndarray, observation: Observation, camera: Came
     return {"edge": edge_cost(cones, observation, settings),
             "outside": outside_cost(cones, observation, settings),
             "uncovered": uncovered_cost(cones, observation, settings),
-            "ground": ground_cost(markers, observation, camera, body, settings)}
+            "ground": ground_cost(cones, observation, settings)}
 
 
 def log_likelihood(markers: np.ndarray, observation: Observation, camera: Camera,
