@@ -21,7 +21,7 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.graph.io import save_model
 from gpdmgraph.track.capture import render_motion
-from gpdmgraph.track.evaluate import error_split
+from gpdmgraph.track.evaluate import evaluate_run
 from gpdmgraph.track.experiment import train_model
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import track_bundle
@@ -42,8 +42,8 @@ def prepare(folder: Path, seed: int, azimuths: list[float]) -> None:
 def track(folder: Path, azimuth: float, seed: int, filter_seed: int) -> tuple[float, float, float]:
     run = track_bundle(folder / f"az{azimuth:g}-s{seed}", folder / f"walking-s{seed}.gpdmgraph.npz",
                        "graph", FilterSettings(), filter_seed)
-    root, pose = error_split(run["estimate_markers"], run["truth_markers"])
-    return float(run["error_mm"].mean()), root, pose
+    errors = evaluate_run(run)
+    return errors["mean_error_mm"], errors["root_error_mm"], errors["pose_error_mm"]
 
 
 def main() -> None:

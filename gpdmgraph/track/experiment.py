@@ -24,7 +24,7 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
 from gpdmgraph.track.capture import render_motion
-from gpdmgraph.track.evaluate import error_split
+from gpdmgraph.track.evaluate import evaluate_run
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.track.session import track_bundle
@@ -82,13 +82,12 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000) -> dict[str
     bundle = render_motion(motion, out / f"{cell.name}-bundle", seed=cell.seed, spec=model.spec)
     run = track_bundle(bundle, model_path, cell.method, FilterSettings(particles=particles),
                        cell.seed, out / cell.name)
-    root_mm, pose_mm = error_split(run["estimate_markers"], run["truth_markers"])
+    errors = evaluate_run(run)
     result = {"protocol": cell.protocol, "method": cell.method, "seed": cell.seed,
               "particles": particles, "frames": run.n_frames,
               "spaces": run.header["spaces"],
-              "mean_error_mm": float(run["error_mm"].mean()),
-              "root_error_mm": round(root_mm, 2), "pose_error_mm": round(pose_mm, 2),
-              "median_error_mm": float(np.median(run["error_mm"])),
+              **{key: errors[key] for key in ("mean_error_mm", "root_error_mm",
+                                              "pose_error_mm", "median_error_mm")},
               "train_seconds": round(train_seconds, 2), "track_seconds": round(run.seconds, 2),
               "fps": round(run.fps, 2), "run": str(out / f"{cell.name}.run.npz")}
     _write_json(result_path, result)
@@ -152,30 +151,38 @@ def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]
                 for key in ("root_error_mm", "pose_error_mm"):
                     row[key] = round(float(np.mean([r[key] for r in mine])), 2)
             rows.append(row)
+    paper = {p: [f"{PAPER_TABLE3[p][m]:.2f} mm" for m in _COLUMNS] for p in PROTOCOLS}
     lines = ["| motion | GPDM (ours) | switching GPDM (ours) | GPDM graph (ours) | "
              "GPDM (paper) | switching (paper) | graph (paper) |",
              "|---|---|---|---|---|---|---|"]
-    for protocol in PROTOCOLS:
-        mine = {r["method"]: r for r in rows if r["protocol"] == protocol}
-        if not mine:
-            continue
-        cells_md = [f"{mine[m]['mean_error_mm']:.2f} ± {mine[m]['std_error_mm']:.2f} mm "
-                    f"({mine[m]['seeds']})" if m in mine else "—"
-                    for m in ("gpdm", "switching", "graph")]
-        paper = [f"{PAPER_TABLE3[protocol][m]:.2f} mm" for m in ("gpdm", "switching", "graph")]
-        lines.append(f"| {protocol} | " + " | ".join(cells_md + paper) + " |")
+    lines += _markdown_rows(rows, lambda r: f"{r['mean_error_mm']:.2f} ± "
+                                            f"{r['std_error_mm']:.2f} mm ({r['seeds']})", paper)
     split = [r for r in rows if "root_error_mm" in r]
     if split:
         lines += ["", "Where the error is: root (pelvis distance on the ground) / pose (markers "
                   "relative to the pelvis), mm, mean over seeds:", "",
                   "| motion | GPDM | switching GPDM | GPDM graph |", "|---|---|---|---|"]
-        for protocol in PROTOCOLS:
-            mine = {r["method"]: r for r in split if r["protocol"] == protocol}
-            if mine:
-                lines.append(f"| {protocol} | " + " | ".join(
-                    f"{mine[m]['root_error_mm']:.1f} / {mine[m]['pose_error_mm']:.1f}"
-                    if m in mine else "—" for m in ("gpdm", "switching", "graph")) + " |")
+        lines += _markdown_rows(split, lambda r: f"{r['root_error_mm']:.1f} / "
+                                                 f"{r['pose_error_mm']:.1f}")
     return rows, "\n".join(lines) + "\n"
+
+
+_COLUMNS = ("gpdm", "switching", "graph")
+"""The methods in the tables' column order (the paper's)."""
+
+
+def _markdown_rows(rows: Sequence[dict[str, Any]], cell: Callable[[dict[str, Any]], str],
+                   extra: dict[str, list[str]] | None = None) -> list[str]:
+    """One Markdown row per protocol that has rows: ``cell(row)`` per method column ("—" where
+    the method has none), then the protocol's ``extra`` columns."""
+    lines = []
+    for protocol in PROTOCOLS:
+        mine = {r["method"]: r for r in rows if r["protocol"] == protocol}
+        if mine:
+            cells = [cell(mine[m]) if m in mine else "—" for m in _COLUMNS]
+            lines.append(f"| {protocol} | " + " | ".join(cells + (extra or {}).get(protocol, []))
+                         + " |")
+    return lines
 
 
 def plot_errors(results: Sequence[dict[str, Any]], path: str | Path) -> Path:
