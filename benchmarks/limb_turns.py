@@ -58,9 +58,7 @@ def turns(landmarks: np.ndarray, eye: np.ndarray) -> np.ndarray:
 def outlines(markers: np.ndarray, camera, body: BodyModel) -> np.ndarray:
     """(10, 4, 2) px corners of the 10 projected cones of one pose (markers (15, 3))."""
     cones = project_cones(markers[None], camera, body)
-    start, axis, length = cones.start[0], cones.axis[0], cones.length[0]
-    normal = cones.normal[0]
-    end = start + axis * length[:, None]
+    start, end, normal = cones.start[0], cones.end[0], cones.normal[0]
     r0, r1 = cones.r0[0][:, None], cones.r1[0][:, None]
     return np.stack([start + r0 * normal, end + r1 * normal, end - r1 * normal,
                      start - r0 * normal], axis=1)

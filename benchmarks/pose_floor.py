@@ -44,15 +44,15 @@ def main() -> None:
     decoded = model.decode(space, latent)
     test = spec.encode(protocol.test_motion())
 
-    def relative(poses: np.ndarray) -> np.ndarray:
-        markers = spec.markers(poses, np.zeros((len(poses), 2)), np.zeros(len(poses)))
-        return markers - markers[:, :1]
+    def at_origin(poses: np.ndarray) -> np.ndarray:
+        return spec.markers(poses, np.zeros((len(poses), 2)), np.zeros(len(poses)))
 
-    def lowest_ankle(poses: np.ndarray) -> float:
-        markers = spec.markers(poses, np.zeros((len(poses), 2)), np.zeros(len(poses)))
+    def lowest_ankle(markers: np.ndarray) -> float:
         return float(np.median(markers[:, ANKLES, 1].min(axis=1)))
 
-    candidates, truth = relative(decoded), relative(test)
+    decoded_markers, test_markers = at_origin(decoded), at_origin(test)
+    candidates = decoded_markers - decoded_markers[:, :1]
+    truth = test_markers - test_markers[:, :1]
     errors = np.array([np.linalg.norm(candidates - t, axis=-1).mean(axis=-1) for t in truth])
     best = errors.argmin(axis=1)
     print(f"{name}: {len(decoded)} decoded poses of {model.n_spaces} spaces, "
@@ -61,13 +61,14 @@ def main() -> None:
           f"{errors.min(axis=1).mean():.1f} mm")
     print(f"  forward speed: decoded by the oracle's poses {decoded[best, -3].mean():.0f} mm/s, "
           f"test motion {test[:, -3].mean():.0f} mm/s")
-    training = np.vstack([g.Y_ for g in model.gpdms])
-    nearest = quat_distance(spec.joint_quaternions(test), spec.joint_quaternions(training),
+    nearest = quat_distance(spec.joint_quaternions(test),
+                            spec.joint_quaternions(model.training_poses()),
                             joint_weights(spec)).min(axis=1)
     print(f"  Eq. 8 distance of each test pose to the nearest training pose: median "
           f"{np.median(nearest):.3f}, largest {nearest.max():.3f}")
     print(f"  lowest ankle above the floor (median over the frames): the oracle's poses "
-          f"{lowest_ankle(decoded[best]):.0f} mm, test motion {lowest_ankle(test):.0f} mm")
+          f"{lowest_ankle(decoded_markers[best]):.0f} mm, "
+          f"test motion {lowest_ankle(test_markers):.0f} mm")
 
 
 if __name__ == "__main__":
