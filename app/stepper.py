@@ -39,12 +39,9 @@ class LiveStepper:
         model = None if layout is None else layout.model
         if model is None:
             return None
-        poses, labels = [], []
-        for k, g in enumerate(model.gpdms):
-            y = np.asarray(g.Y_, dtype=np.float64)
-            poses.append(y)
-            labels += [f"space {k}, frame {i}" for i in range(len(y))]
-        return np.concatenate(poses), labels
+        labels = [f"space {k}, frame {i}" for k, n in enumerate(model.frames_per_space)
+                  for i in range(n)]
+        return np.asarray(model.training_poses(), dtype=np.float64), labels
 
     def start(self, run: RunData, seed: int = 0, pose: np.ndarray | None = None,
               training_frame: int | None = None) -> dict:
