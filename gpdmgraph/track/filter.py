@@ -328,11 +328,13 @@ class ParticleFilter:
         if truth is not None:
             header.setdefault("frame_numbers", truth.frames)
         start = time.perf_counter()
-        while not self.done:
-            self.step()
-            if progress is not None:
-                progress(self.frame)
-        self.settle()
+        try:
+            while not self.done:
+                self.step()
+                if progress is not None:
+                    progress(self.frame)
+        finally:
+            self.settle()   # the caller may close the bundle next, also after an error
         return TrackingRun.from_records(self.records, self.settings, self.model,
                                         seconds=time.perf_counter() - start,
                                         truth_markers=self.truth_markers, **header)
