@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -329,8 +329,7 @@ class SwitchingGPDM(_Spaces):
         if switch_probability is not None:
             if not 0.0 <= switch_probability <= 1.0:
                 raise InputError(f"switch_probability must be in [0, 1], got {switch_probability}")
-            settings = TransitionSettings(**{**asdict(settings),
-                                             "switch_probability": float(switch_probability)})
+            settings = replace(settings, switch_probability=float(switch_probability))
         return cls(graph.spec, graph.gpdms, graph.segments, graph.segment_space, settings)
 
     def jump_probability(self, space: np.ndarray, poses: np.ndarray) -> np.ndarray:
