@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from gpdmgraph.vision.body import BodyModel
+from gpdmgraph.vision.body import BodyModel, cones_mesh_arrays
 from gpdmgraph.vision.camera import Camera
+from gpdmgraph.vision.likelihood import project_cones
 
 TRACKED_RGB = (230, 120, 30)
 TRUTH_RGB = (40, 170, 90)
@@ -27,44 +28,15 @@ def cones_mesh(body: BodyModel, markers: np.ndarray, sections: int = 12,
                scale: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (10*(2S+2), 3) float32, faces (10*4S, 3) uint32) of one pose's cones, in
     ``scale`` units per mm (metres by default)."""
-    starts, ends, r0, r1 = body.cones(np.asarray(markers, dtype=np.float64).reshape(15, 3))
-    axis = ends - starts
-    length = np.linalg.norm(axis, axis=1, keepdims=True)
-    w = np.where(length > 1e-9, axis / np.maximum(length, 1e-9), (0.0, 1.0, 0.0))
-    helper = np.where(np.abs(w[:, :1]) < 0.9, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
-    u = np.cross(w, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(w, u)
-    angles = np.linspace(0.0, 2.0 * np.pi, sections, endpoint=False)
-    ring = (np.cos(angles)[None, :, None] * u[:, None] + np.sin(angles)[None, :, None] * v[:, None])
-    bottom = starts[:, None] + r0[:, None, None] * ring
-    top = ends[:, None] + r1[:, None, None] * ring
-    vertices = np.concatenate([bottom, top, starts[:, None], ends[:, None]], axis=1)
-    n = sections
-    i = np.arange(n)
-    j = (i + 1) % n
-    faces = np.concatenate([np.stack([i, j, n + j], 1), np.stack([i, n + j, n + i], 1),
-                            np.stack([np.full(n, 2 * n), j, i], 1),
-                            np.stack([np.full(n, 2 * n + 1), n + i, n + j], 1)])
-    offsets = (np.arange(len(starts)) * (2 * n + 2))[:, None, None]
-    all_faces = (faces[None] + offsets).reshape(-1, 3)
-    return ((vertices * scale).reshape(-1, 3).astype(np.float32),
-            all_faces.astype(np.uint32))
+    vertices, faces = cones_mesh_arrays(body, markers, sections)
+    return (vertices * scale).astype(np.float32), faces.astype(np.uint32)
 
 
 def cone_polygons(body: BodyModel, camera: Camera, markers: np.ndarray) -> np.ndarray:
-    """(10, 4, 2) image quads (px) of the cones' outlines seen from the camera."""
-    starts, ends, r0, r1 = body.cones(np.asarray(markers, dtype=np.float64).reshape(15, 3))
-    ends_pts = np.stack([starts, ends], axis=1)                  # (10, 2, 3)
-    depth = np.maximum(camera.to_camera(ends_pts)[..., 2], 1.0)  # (10, 2)
-    uv = camera.project(ends_pts)                                # (10, 2, 2)
-    radius_px = np.stack([r0, r1], axis=1) * camera.focal / depth
-    d = uv[:, 1] - uv[:, 0]
-    normal = np.stack([-d[:, 1], d[:, 0]], axis=1)
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-9)
-    side = normal[:, None] * radius_px[..., None]                # (10, 2, 2)
-    return np.stack([uv[:, 0] + side[:, 0], uv[:, 1] + side[:, 1],
-                     uv[:, 1] - side[:, 1], uv[:, 0] - side[:, 0]], axis=1)
+    """(10, 4, 2) image quads (px) of the cones' outlines seen from the camera, as the
+    likelihood projects them."""
+    markers = np.asarray(markers, dtype=np.float64).reshape(1, 15, 3)
+    return project_cones(markers, camera, body).corners()[0].astype(np.float64)
 
 
 def draw_bodies(image: np.ndarray, camera: Camera, body: BodyModel,

@@ -57,11 +57,7 @@ def turns(landmarks: np.ndarray, eye: np.ndarray) -> np.ndarray:
 
 def outlines(markers: np.ndarray, camera, body: BodyModel) -> np.ndarray:
     """(10, 4, 2) px corners of the 10 projected cones of one pose (markers (15, 3))."""
-    cones = project_cones(markers[None], camera, body)
-    start, end, normal = cones.start[0], cones.end[0], cones.normal[0]
-    r0, r1 = cones.r0[0][:, None], cones.r1[0][:, None]
-    return np.stack([start + r0 * normal, end + r1 * normal, end - r1 * normal,
-                     start - r0 * normal], axis=1)
+    return project_cones(markers[None], camera, body).corners()[0]
 
 
 def draw_lost(lost: list[tuple], bundle: CaptureBundle, body: BodyModel, path: str) -> None:
@@ -101,12 +97,14 @@ def draw_lost(lost: list[tuple], bundle: CaptureBundle, body: BodyModel, path: s
 
 def main() -> None:
     picture = sys.argv[sys.argv.index("--picture") + 1] if "--picture" in sys.argv else None
+    azimuth = float(sys.argv[sys.argv.index("--azimuth") + 1]) if "--azimuth" in sys.argv else 30.0
     motion = datasets.protocol("walking").test_motion()
     landmarks = motion.joint_positions()[:, landmark_indices(motion.skeleton)]
     scale = body_scale(landmarks)
     quiet, rng = RenderSettings(noise_sigma=0.0), np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
-        bundle = CaptureBundle.open(render_motion(motion, Path(tmp) / "walk", seed=0))
+        bundle = CaptureBundle.open(render_motion(motion, Path(tmp) / "walk", seed=0,
+                                                       azimuth_deg=azimuth))
         camera = bundle.camera
         background = cv2.imread(str(bundle.path / "background.png")).astype(np.float32)
         body = BodyModel.from_markers(landmarks[:, :15])

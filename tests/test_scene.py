@@ -47,10 +47,11 @@ def test_cone_outlines_project_around_the_axis(scene: SceneView) -> None:
     markers = scene.run.truth[0]
     quads = cone_polygons(scene.body, scene.camera, markers)
     axis = scene.camera.project(np.stack([markers[0], markers[1]]))
-    np.testing.assert_allclose(0.5 * (quads[0, 0] + quads[0, 3]), axis[0], atol=1e-6)
+    np.testing.assert_allclose(0.5 * (quads[0, 0] + quads[0, 3]), axis[0], atol=1e-3)
     width = np.linalg.norm(quads[0, 0] - quads[0, 3])
-    depth = scene.camera.to_camera(markers[0])[2]
-    assert width == pytest.approx(2 * scene.body.radii[0, 0] * scene.camera.focal / depth)
+    in_camera = scene.camera.to_camera(scene.body.cone_points(markers))
+    half = scene.body.torso_half_widths(in_camera)[0]     # the elliptical torso's outline
+    assert width == pytest.approx(2 * half * scene.camera.focal / in_camera[0, 2], rel=1e-5)
 
 
 def test_islands_and_weight_colours() -> None:

@@ -34,8 +34,9 @@ def walk_landmarks() -> np.ndarray:
 
 
 @functools.cache
-def walk_camera() -> Camera:
-    return Camera.default_for(walk().root_positions)
+def walk_camera(azimuth_deg: float = 30.0) -> Camera:
+    """The default camera (30 degrees off the side view), or one turned to ``azimuth_deg``."""
+    return Camera.default_for(walk().root_positions, azimuth_deg=azimuth_deg)
 
 
 @functools.cache
@@ -44,10 +45,12 @@ def walk_body() -> BodyModel:
 
 
 @functools.cache
-def walk_bundle(first: int = 1, last: int = 150, seed: int = 0) -> Path:
-    """A capture bundle of walk frames first..last (1-based), rendered once per test run."""
+def walk_bundle(first: int = 1, last: int = 150, seed: int = 0, azimuth_deg: float = 30.0
+                ) -> Path:
+    """A capture bundle of walk frames first..last (1-based) seen from ``azimuth_deg``,
+    rendered once per test run."""
     motion = walk()
-    out = _ROOT / f"walk-{first}-{last}-{seed}"
-    return render_capture(walk_landmarks()[first - 1:last], walk_camera(), out, seed=seed,
-                          root=motion.root_positions[first - 1:last],
+    out = _ROOT / f"walk-{first}-{last}-{seed}-{azimuth_deg:g}"
+    return render_capture(walk_landmarks()[first - 1:last], walk_camera(azimuth_deg), out,
+                          seed=seed, root=motion.root_positions[first - 1:last],
                           frames=motion.frame_numbers[first - 1:last], source=motion.source)

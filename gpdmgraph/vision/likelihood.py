@@ -2,7 +2,8 @@
 
 For P poses (markers (P, 15, 3) mm) the 10 cones are projected to image trapezoids: the cone's
 axis between its two projected end points (markers, the calves ending at the soles), with
-half-widths ``f * r / depth`` at each end. Three costs, each a mean in [0, 1] (Deutscher and
+half-widths ``f * r / depth`` at each end (for the elliptical torso, ``r`` is its outline's
+half-width seen from the camera). Three costs, each a mean in [0, 1] (Deutscher and
 Reid; Sigal, Balan and Black 2010):
 
 * edge: ``(1 - e)^2`` averaged over points on each trapezoid's two long sides, read off the
@@ -11,6 +12,10 @@ Reid; Sigal, Balan and Black 2010):
   weighted), read off a blurred foreground;
 * foreground not covered by the model: the share of a grid sample of foreground pixels that lie
   in no trapezoid, with a soft margin of ``coverage_margin_px`` so the cost changes smoothly.
+  Here the lower arms reach on over the hands (``BodyModel.hand_fraction``): a hand explains the
+  foreground it covers (from behind the torso it is often all the image shows of a far arm),
+  but the wrist's bend is not modelled, so the hands' edges and overlap with the background are
+  not scored.
 
 ``log p = -(edge_weight * edge + outside_weight * outside + uncovered_weight * uncovered)``.
 Everything is array arithmetic on (P, 10, samples) in float32: gathers from the observation's
@@ -19,7 +24,7 @@ precomputed maps, and one small matrix product per block of poses for the covera
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,6 +34,8 @@ from gpdmgraph.vision.observe import Observation
 
 CALVES = [CONE_NAMES.index("lcalf"), CONE_NAMES.index("rcalf")]
 """The cones that end at the soles."""
+LOWER_ARMS = [CONE_NAMES.index("llowerarm"), CONE_NAMES.index("rlowerarm")]
+"""The cones that reach on to the hands in the coverage term."""
 _BLOCK = 64  # poses per coverage block: keeps the (block, 40, N) product in cache
 
 
@@ -69,10 +76,27 @@ class ProjectedCones:
     r0: np.ndarray      # (P, 10) half-width at the start
     r1: np.ndarray      # (P, 10) half-width at the end
     depth: np.ndarray   # (P, 10) mean camera depth (mm) of the cone's two ends
+    hands: np.ndarray   # (P, 2, 2) the left and right hand tips
 
     @property
     def normal(self) -> np.ndarray:
         return np.stack([-self.axis[..., 1], self.axis[..., 0]], axis=-1)
+
+    def reaching_hands(self) -> ProjectedCones:
+        """The same cones with the lower arms running on to the hand tips."""
+        end, axis, length = self.end.copy(), self.axis.copy(), self.length.copy()
+        d = self.hands - self.start[:, LOWER_ARMS]
+        reach = np.maximum(np.sqrt((d * d).sum(axis=-1)), np.float32(1e-3))
+        end[:, LOWER_ARMS], axis[:, LOWER_ARMS], length[:, LOWER_ARMS] = \
+            self.hands, d / reach[..., None], reach
+        return replace(self, end=end, axis=axis, length=length)
+
+    def corners(self) -> np.ndarray:
+        """(P, 10, 4, 2) px corners of each cone's trapezoid, going round it."""
+        n = self.normal
+        side0, side1 = self.r0[..., None] * n, self.r1[..., None] * n
+        return np.stack([self.start + side0, self.end + side1, self.end - side1,
+                         self.start - side0], axis=-2)
 
 
 def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
@@ -86,11 +110,14 @@ def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> Proje
     f = np.float32(camera.focal)
     r0 = f * body.radii[:, 0].astype(np.float32) / depth[:, CONE_MARKERS[:, 0]]
     r1 = f * body.radii[:, 1].astype(np.float32) / depth[:, CONE_MARKERS[:, 1]]
+    torso = f * body.torso_half_widths(cam) / depth[:, CONE_MARKERS[0]]   # (P, 2) elliptical
+    r0[:, 0], r1[:, 0] = torso[:, 0], torso[:, 1]
     d = b - a
     length = np.sqrt((d * d).sum(axis=-1))
     length = np.maximum(length, np.float32(1e-3))
     mean_depth = 0.5 * (depth[:, CONE_MARKERS[:, 0]] + depth[:, CONE_MARKERS[:, 1]])
-    return ProjectedCones(a, b, d / length[..., None], length, r0, r1, mean_depth)
+    hands = camera.project_camera(body.hand_tips(cam))
+    return ProjectedCones(a, b, d / length[..., None], length, r0, r1, mean_depth, hands)
 
 
 def _gather(padded: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -182,7 +209,8 @@ def outside_cost(cones: ProjectedCones, obs: Observation,
 
 def uncovered_cost(cones: ProjectedCones, obs: Observation,
                    settings: LikelihoodSettings) -> np.ndarray:
-    """(P,) share of sampled foreground pixels that fall in none of the pose's cones.
+    """(P,) share of sampled foreground pixels that fall in none of the pose's cones (the lower
+    arms reaching on to the hands).
 
     A point q is inside a trapezoid when four affine functions of q are all <= 0: -t, t - L,
     s - r(t) and -s - r(t) (t along the axis, s across it). Their coefficients for every pose and
@@ -191,6 +219,7 @@ def uncovered_cost(cones: ProjectedCones, obs: Observation,
     """
     q = obs.fg_points
     n_poses = cones.length.shape[0]
+    cones = cones.reaching_hands()
     if len(q) == 0:
         return np.zeros(n_poses, np.float32)
     ux, uy = cones.axis[..., 0], cones.axis[..., 1]
