@@ -168,16 +168,27 @@ def _visible(cones: ProjectedCones, depth: np.ndarray, x: np.ndarray, y: np.ndar
     with the occluder's geometry (P, pairs, 1) broadcast along the points.
     """
     cone, occ, starts, tested = _PAIRS
-    dx = x[:, cone] - cones.start[:, occ, 0:1]
-    dy = y[:, cone] - cones.start[:, occ, 1:2]
     ux, uy = cones.axis[:, occ, 0:1], cones.axis[:, occ, 1:2]
-    t = dx * ux + dy * uy
-    s = np.abs(dx * uy - dy * ux)
     length = cones.length[:, occ, None]
+    half = np.float32(0.5) * length
     r0 = cones.r0[:, occ, None]
-    radius = r0 + (cones.r1[:, occ, None] - r0) * (t / length)
-    nearer = (depth[:, occ] < depth[:, cone])[..., None]
-    hidden = (t >= 0) & (t <= length) & (s <= radius) & nearer
+    slope = (cones.r1[:, occ, None] - r0) / length
+    # in place where it can be: these (P, pairs, K) arrays are most of the edge term's time
+    dx = x[:, cone]
+    dx -= cones.start[:, occ, 0:1]
+    dy = y[:, cone]
+    dy -= cones.start[:, occ, 1:2]
+    t = dx * ux
+    t += dy * uy                                      # along the occluder's axis
+    dx *= uy
+    dy *= ux
+    dx -= dy
+    across = np.abs(dx, out=dx)                       # distance from it
+    hidden = np.abs(np.subtract(t, half, out=dy), out=dy) <= half
+    t *= slope
+    t += r0                                           # the occluder's radius there
+    hidden &= across <= t
+    hidden &= (depth[:, occ] < depth[:, cone])[..., None]
     visible = np.ones(x.shape, np.float32)
     visible[:, tested] = ~np.logical_or.reduceat(hidden, starts, axis=1)
     return visible.reshape(len(x), -1)
@@ -240,10 +251,13 @@ def uncovered_cost(cones: ProjectedCones, obs: Observation,
     for lo in range(0, n_poses, _BLOCK):
         block = coef[lo:lo + _BLOCK]
         g = (block.reshape(-1, 3) @ qh).reshape(len(block), 4, 10, -1)
-        # sides outermost, then cones: both reductions combine whole contiguous slabs
-        margin = np.maximum(np.maximum(g[:, 0], g[:, 1]), np.maximum(g[:, 2], g[:, 3]))
-        margin = margin.min(axis=1)                                          # (B, N)
-        covered[lo:lo + _BLOCK] = np.clip(0.5 - margin * half, 0.0, 1.0).mean(axis=1)
+        # sides outermost, then cones: both reductions combine whole contiguous slabs, in place
+        np.maximum(g[:, 0], g[:, 1], out=g[:, 0])
+        np.maximum(g[:, 2], g[:, 3], out=g[:, 2])
+        margin = np.maximum(g[:, 0], g[:, 2], out=g[:, 0]).min(axis=1)      # (B, N)
+        margin *= -half
+        margin += np.float32(0.5)
+        covered[lo:lo + _BLOCK] = np.clip(margin, 0.0, 1.0, out=margin).mean(axis=1)
     return 1.0 - covered
 
 
