@@ -8,7 +8,10 @@ true ones with the likelihood, and renders the turned body noise-free to count t
 changes in the image. A turn that changes (almost) no pixel is one no image likelihood can see:
 the limb stays hidden behind the body.
 
-    python benchmarks/limb_turns.py [--picture docs/limb_turns_lost.png]
+    python benchmarks/limb_turns.py [--azimuth 30] [--picture docs/limb_turns_lost.png]
+
+``--azimuth`` turns the camera (``Camera.default_for``; 30 is the default view, 90 looks along
+the path).
 
 With ``--picture`` it also draws the lost turns: the video frame, the true cones (green) and the
 turned segment's cones (orange), each titled with the pixels the turn changes and by how much
@@ -17,7 +20,7 @@ the turned pose out-scored the truth.
 
 from __future__ import annotations
 
-import sys
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -96,8 +99,12 @@ def draw_lost(lost: list[tuple], bundle: CaptureBundle, body: BodyModel, path: s
 
 
 def main() -> None:
-    picture = sys.argv[sys.argv.index("--picture") + 1] if "--picture" in sys.argv else None
-    azimuth = float(sys.argv[sys.argv.index("--azimuth") + 1]) if "--azimuth" in sys.argv else 30.0
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--azimuth", type=float, default=30.0,
+                        help="camera azimuth in degrees (default 30, the default camera)")
+    parser.add_argument("--picture", metavar="PNG", help="draw the lost turns to this file")
+    args = parser.parse_args()
+    picture, azimuth = args.picture, args.azimuth
     motion = datasets.protocol("walking").test_motion()
     landmarks = motion.joint_positions()[:, landmark_indices(motion.skeleton)]
     scale = body_scale(landmarks)
@@ -132,6 +139,8 @@ def main() -> None:
              if name.endswith(("upperarm", "thigh"))]
     print(f"  turning whole limbs only (arm at the shoulder, leg at the hip): "
           f"{wins[:, whole].all(axis=1).mean():.2f}")
+    print(f"  frames with a turn that changes no pixel: {(changed == 0).any(axis=1).sum()} of "
+          f"{len(changed)}")
     for px in CHANGED_PX:
         seen = changed > px
         frames = np.mean([w[s].all() for w, s in zip(wins, seen, strict=True)])
