@@ -30,10 +30,10 @@ def _limb_variants(markers: np.ndarray, eye: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def _turn_wins(azimuth_deg: float) -> np.ndarray:
+def _turn_wins(azimuth_deg: float, seed: int = 0) -> np.ndarray:
     """(frames, 16) whether the true pose out-scores each turned limb, every third frame of the
-    walk rendered from ``azimuth_deg``."""
-    bundle = CaptureBundle.open(walk_bundle(azimuth_deg=azimuth_deg))
+    walk rendered from ``azimuth_deg`` with ``seed``."""
+    bundle = CaptureBundle.open(walk_bundle(seed=seed, azimuth_deg=azimuth_deg))
     body, camera = walk_body(), bundle.camera
     wins = []
     for t in range(0, 150, 3):
@@ -46,9 +46,12 @@ def _turn_wins(azimuth_deg: float) -> np.ndarray:
 
 def test_true_pose_beats_every_turned_limb_seen_along_the_walk():
     # looking along the path (as each of HumanEva's cameras sees a subject walking its circle at
-    # some point) every one of the 16 turns changes the image: the truth beats all of them
-    wins = _turn_wins(90.0)
-    assert wins.all(axis=1).mean() >= 0.95     # 0.98 measured
+    # some point) every one of the 16 turns changes the image: the truth beats all of them.
+    # Three renders (their own background texture and sensor noise): 0.98, 0.96 and 0.94
+    # measured; the misses are a swinging calf the ground term prefers turned, and lower arms
+    # within 0.04 log units of the truth
+    wins = np.concatenate([_turn_wins(90.0, seed) for seed in (0, 1, 2)])
+    assert wins.all(axis=1).mean() >= 0.95     # 0.96 measured over the 150 frames
     assert wins.mean() >= 0.99
 
 
