@@ -58,6 +58,9 @@ class Gui:
         self.start_export = start_export
         self.playing = False
         self._stop = threading.Event()
+        self._frame_lock = threading.Lock()
+        """Serialises read-modify-writes of the frame slider: viser runs callbacks on a thread
+        pool, so two hotkeys pressed quickly would otherwise both read the same frame."""
         self._angles: tuple[np.ndarray, np.ndarray | None] | None = None
         self._ready = False
         gui = target.gui
@@ -190,7 +193,8 @@ class Gui:
         run = self.scene.run
         if run is None:
             return
-        self.slider.value = int(min(max(self.slider.value + delta, 0), run.n_frames - 1))
+        with self._frame_lock:
+            self.slider.value = int(min(max(self.slider.value + delta, 0), run.n_frames - 1))
 
     def go_to(self, t: int) -> None:
         run = self.scene.run
@@ -224,11 +228,13 @@ class Gui:
             fps = float(run.header.get("settings", {}).get("fps", 60.0) or 60.0)
             speed = float(str(self.speed.value).rstrip("x"))
             started = time.perf_counter()
-            t = self.next_play_frame(int(self.slider.value))
+            with self._frame_lock:
+                t = self.next_play_frame(int(self.slider.value))
+                if t is not None:
+                    self.slider.value = t
             if t is None:
                 self.toggle_play()
                 continue
-            self.slider.value = t
             time.sleep(max(0.0, 1.0 / (fps * speed) - (time.perf_counter() - started)))
 
     def close(self) -> None:

@@ -3,6 +3,7 @@ toggle, the live filter steps stage by stage, cylinders and overlays come out ri
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -222,6 +223,11 @@ def test_gui_drives_one_scene(scene: SceneView, tmp_path: Path) -> None:
         assert scene.frame == 10
         gui._transport("◀ 1")
         assert scene.frame == 9
+        # hotkeys run on viser's thread pool: steps pressed together must all count
+        with ThreadPoolExecutor(8) as pool:
+            list(pool.map(gui.step, [1] * 12 + [-1] * 4))
+        assert scene.frame == int(gui.slider.value) == 17
+        gui.go_to(9)
         assert "| knee flexion |" in gui.angles.content and "truth L" in gui.angles.content
         x, y = weight_histogram(run.arrays["particles_weight"][9])
         np.testing.assert_array_equal(gui.hist.data[1], y)
