@@ -30,7 +30,7 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure
 from gpdmgraph.motion import landmark_indices
-from gpdmgraph.motion.rotations import rotvec_to_matrix
+from gpdmgraph.motion.rotations import turn_limbs
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.vision.body import BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle
@@ -45,17 +45,8 @@ CHANGED_PX = (0, 50, 100, 200)
 
 
 def turns(landmarks: np.ndarray, eye: np.ndarray) -> np.ndarray:
-    """(16, 20, 3): each limb turned by +20 and -20 degrees."""
-    out = []
-    for joint, moved in LIMBS.values():
-        limb = landmarks[moved[0]] - landmarks[joint]
-        axis = np.cross(limb, np.cross(limb, landmarks[joint] - eye))
-        for sign in (1.0, -1.0):
-            turned = landmarks.copy()
-            turn = rotvec_to_matrix(sign * np.radians(20) * axis / np.linalg.norm(axis))
-            turned[moved] = (landmarks[moved] - landmarks[joint]) @ turn.T + landmarks[joint]
-            out.append(turned)
-    return np.array(out)
+    """(16, 20, 3): each limb turned by +20 and -20 degrees, across the line of sight."""
+    return turn_limbs(landmarks, LIMBS.values(), eye)
 
 
 def outlines(markers: np.ndarray, camera, body: BodyModel) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from vision_fixtures import walk_body, walk_bundle
 
-from gpdmgraph.motion.rotations import rotvec_to_matrix
+from gpdmgraph.motion.rotations import turn_limbs
 from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.likelihood import likelihood_terms, log_likelihood
 
@@ -16,18 +16,8 @@ LIMBS = {"lupperarm": (3, [4, 5]), "llowerarm": (4, [5]), "rupperarm": (6, [7, 8
 
 
 def _limb_variants(markers: np.ndarray, eye: np.ndarray) -> np.ndarray:
-    """Each limb turned by +-20 degrees about its joint, across the line of sight (the turn
-    the image shows; a turn in depth is what a monocular likelihood cannot see)."""
-    out = []
-    for joint, moved in LIMBS.values():
-        limb = markers[moved[0]] - markers[joint]
-        axis = np.cross(limb, np.cross(limb, markers[joint] - eye))
-        for sign in (1.0, -1.0):
-            v = markers.copy()
-            turn = rotvec_to_matrix(sign * np.radians(20) * axis / np.linalg.norm(axis))
-            v[moved] = (markers[moved] - markers[joint]) @ turn.T + markers[joint]
-            out.append(v)
-    return np.array(out)
+    """Each limb turned by +-20 degrees about its joint, across the line of sight."""
+    return turn_limbs(markers, LIMBS.values(), eye)
 
 
 def _turn_wins(azimuth_deg: float, seed: int = 0) -> np.ndarray:

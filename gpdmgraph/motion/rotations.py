@@ -142,6 +142,28 @@ def rotvec_to_matrix(r: np.ndarray) -> np.ndarray:
     return out
 
 
+
+def turn_limbs(points: np.ndarray, limbs, eye: np.ndarray, degrees: float = 20.0) -> np.ndarray:
+    """(2 L, N, 3): for each of L limbs ``(joint, moving indices)`` of points (N, 3), a copy
+    with the moving points turned by +``degrees``, then one by -``degrees``, about the joint.
+
+    The turn axis is at right angles to the limb (joint -> first moving point) in the plane of
+    the limb and the line of sight from ``eye``, so the limb sweeps across the line of sight:
+    the turn an image shows most (a turn in depth is what a single view cannot see). The copies
+    keep the points' dtype.
+    """
+    points = np.asarray(points)
+    out = []
+    for joint, moved in limbs:
+        limb = points[moved[0]] - points[joint]
+        axis = np.cross(limb, np.cross(limb, points[joint] - eye))
+        for sign in (1.0, -1.0):
+            turned = points.copy()
+            turn = rotvec_to_matrix(sign * np.radians(degrees) * axis / np.linalg.norm(axis))
+            turned[moved] = (points[moved] - points[joint]) @ turn.T + points[joint]
+            out.append(turned)
+    return np.array(out)
+
 def continuous_quats(q: np.ndarray) -> np.ndarray:
     """Flip quaternion signs along axis 0 (time) so each stays in the hemisphere of the last."""
     q = np.array(q, dtype=float)

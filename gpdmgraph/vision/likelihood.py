@@ -230,9 +230,9 @@ def uncovered_cost(cones: ProjectedCones, obs: Observation,
     """
     q = obs.fg_points
     n_poses = cones.length.shape[0]
-    cones = cones.reaching_hands()
     if len(q) == 0:
         return np.zeros(n_poses, np.float32)
+    cones = cones.reaching_hands()
     ux, uy = cones.axis[..., 0], cones.axis[..., 1]
     nx, ny = -uy, ux
     ax, ay = cones.start[..., 0], cones.start[..., 1]
