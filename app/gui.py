@@ -58,9 +58,11 @@ class Gui:
         self.start_export = start_export
         self.playing = False
         self._stop = threading.Event()
-        self._frame_lock = threading.Lock()
-        """Serialises read-modify-writes of the frame slider: viser runs callbacks on a thread
-        pool, so two hotkeys pressed quickly would otherwise both read the same frame."""
+        self._frame_lock = threading.RLock()
+        """Serialises reading the frame slider and acting on it: viser runs a client's callbacks
+        on a thread pool, so two hotkeys pressed quickly would otherwise both read the same frame,
+        and a callback that read an older value during a drag could show it after a newer one.
+        Re-entrant, because setting the slider from the server runs its callback at once."""
         self._angles: tuple[np.ndarray, np.ndarray | None] | None = None
         self._ready = False
         gui = target.gui
@@ -134,7 +136,7 @@ class Gui:
     # -- wiring -----------------------------------------------------------------------------
 
     def _wire(self) -> None:
-        self.slider.on_update(lambda _: self.scene.show_frame(int(self.slider.value)))
+        self.slider.on_update(lambda _: self._show_slider_frame())
         self.play.on_click(lambda _: self.toggle_play())
         self.transport.on_click(lambda event: self._transport(event.target.value))
         self.goto.on_update(lambda _: self.go_to(int(self.goto.value)))
@@ -188,6 +190,12 @@ class Gui:
         self._frame_changed(self.scene.frame)
 
     # -- playback ---------------------------------------------------------------------------
+
+    def _show_slider_frame(self) -> None:
+        """Show the slider's frame, read under the lock, so the last callback to run shows the
+        slider's latest value."""
+        with self._frame_lock:
+            self.scene.show_frame(int(self.slider.value))
 
     def step(self, delta: int) -> None:
         run = self.scene.run
