@@ -78,6 +78,16 @@ def _until(condition, timeout_s: float = 25.0) -> bool:
     return condition()
 
 
+def _drag_along(page, track, start: float, end: float) -> None:
+    """Press on ``track`` at fraction ``start`` of its width, drag to ``end`` and release."""
+    box = track.bounding_box()
+    y = box["y"] + box["height"] / 2
+    page.mouse.move(box["x"] + start * box["width"], y)
+    page.mouse.down()
+    page.mouse.move(box["x"] + end * box["width"], y, steps=8)
+    page.mouse.up()
+
+
 def _screen_point(session, point: np.ndarray, width: int, height: int) -> tuple[float, float]:
     """Pixel of a scene point (metres) as the tab's camera (OpenCV convention) shows it."""
     import viser.transforms as vtf
@@ -139,16 +149,16 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             time.sleep(0.5)
             assert page.locator("canvas").first.screenshot() != shot0
 
-            # drag the frame slider itself: press on its track at a third and release
+            # drag the frame slider itself: press on its track near the end, drag to a third
+            # and release. On a loaded machine the software-WebGL client sometimes restarts its
+            # page (its WebGL notice comes back) and drops the whole drag: the slider stays at
+            # 21 in the browser too, and no update reaches the server. Then drag once more
             thumb = page.get_by_role("slider").first
-            track = thumb.locator("xpath=..").bounding_box()
-            y = track["y"] + track["height"] / 2
-            page.mouse.move(track["x"] + 0.9 * track["width"], y)
-            page.mouse.down()
-            page.mouse.move(track["x"] + track["width"] / 3, y, steps=8)
-            page.mouse.up()
-            assert _until(lambda: 5 <= mine.scene.frame <= 14), \
-                f"the slider moved to {mine.scene.frame}"
+            for attempt in range(2):
+                _drag_along(page, thumb.locator("xpath=.."), 0.9, 1 / 3)
+                if _until(lambda: 5 <= mine.scene.frame <= 14, 8.0 if attempt == 0 else 25.0):
+                    break
+            assert 5 <= mine.scene.frame <= 14, f"the slider moved to {mine.scene.frame}"
             _wait_text(page, f"{mine.scene.frame} / 29")
             other.close()
             assert _until(lambda: len(server.sessions) == 1)
