@@ -1,0 +1,45 @@
+"""``/api/uploads``: files (videos, mocap, camera JSON, images) stored in the data folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request, UploadFile
+
+from app.routers.deps import State
+from app.runs import inside
+from gpdmgraph.atomic import atomic_path
+
+router = APIRouter(prefix="/api/uploads", tags=["uploads"])
+
+UPLOAD_KINDS = {"video": (".mp4", ".avi", ".mov"), "mocap": (".amc", ".asf", ".bvh"),
+                "camera": (".json",), "image": (".png", ".jpg")}
+
+
+@router.post("", status_code=201)
+async def upload(state: State, request: Request, file: UploadFile,
+                 dest: str = Query(..., description="folder inside the data folder"),
+                 kind: Literal["video", "mocap", "camera", "image"] = "video") -> dict:
+    """Store a file (a capture bundle's video, a mocap file, ...) in a folder of the data
+    folder; refused with 413 over the size limit (nothing is kept then)."""
+    limit = state.upload_limit_bytes
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
+        raise HTTPException(413, f"upload is larger than the limit of {limit} bytes")
+    name = Path(file.filename or "").name
+    if not name or not name.lower().endswith(UPLOAD_KINDS[kind]):
+        allowed = "|*".join(UPLOAD_KINDS[kind])
+        raise HTTPException(400, f"a {kind} upload must be named *{allowed}, got "
+                                 f"{file.filename!r}")
+    folder = inside(state.data_dir, dest)
+    target = inside(state.data_dir, folder / name)
+    folder.mkdir(parents=True, exist_ok=True)
+    size = 0
+    with atomic_path(target) as tmp, open(tmp, "wb") as handle:
+        while chunk := await file.read(1 << 20):
+            size += len(chunk)
+            if size > limit:
+                raise HTTPException(413, f"upload is larger than the limit of {limit} bytes")
+            handle.write(chunk)
+    return {"path": target.relative_to(state.data_dir).as_posix(), "bytes": size}
