@@ -84,6 +84,8 @@ class LiveStepper:
                     root = fit_root(at_origin, first)
                 state = self.filter.init(pose=pose, root=root)
             except BaseException:
+                if self.filter is not None:
+                    self.filter.close()
                 bundle.close()
                 self.filter = None
                 raise
@@ -125,7 +127,7 @@ class LiveStepper:
 
     def close(self) -> None:
         if self.filter is not None:
-            self.filter.settle()
+            self.filter.close()
         if self.bundle is not None:
             self.bundle.close()
         self.filter = None

@@ -213,3 +213,33 @@ def test_a_video_observed_a_frame_ahead_tracks_as_the_frames_themselves(capture)
     with CaptureBundle.open(path) as bundle:
         from_video = run(bundle)
     np.testing.assert_array_equal(from_video, run(observations))
+
+
+def _observer_threads() -> list[str]:
+    import threading
+
+    return [t.name for t in threading.enumerate() if t.name.startswith("gpdmgraph-observe")]
+
+
+def test_the_filter_owns_its_observer_thread_and_blas_limits_and_closing_ends_them(capture):
+    from threadpoolctl import threadpool_info
+
+    path, motion, spec, _, _, _ = capture
+    before = _observer_threads()
+    blas_before = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    with CaptureBundle.open(path) as bundle:
+        with ParticleFilter(TruthReplay(spec, bundle.truth.extra["poses"]), bundle,
+                            bundle.camera, settings=STILL, rng=np.random.default_rng(0)) as pf:
+            pf.step()
+            assert len(_observer_threads()) == len(before) + 1   # the next frame, ahead
+            second = ParticleFilter(TruthReplay(spec, bundle.truth.extra["poses"]), bundle,
+                                    bundle.camera, settings=STILL, rng=np.random.default_rng(0))
+            assert second._observer is None and second._blas is None   # nothing shared
+            second.close()
+        assert _observer_threads() == before
+        with pytest.raises(RuntimeError, match="closed"):
+            pf.step()
+        pf.close()                                       # closing twice is harmless
+    assert len(pf.records) == 1
+    blas_after = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    assert blas_after == blas_before                     # the stage limits are undone

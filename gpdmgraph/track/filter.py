@@ -21,7 +21,6 @@ Weights live in log space; every random draw comes from the generator the caller
 
 from __future__ import annotations
 
-import functools
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -206,6 +205,9 @@ class ParticleFilter:
         self._state: dict[str, np.ndarray] | None = None
         self._pending: dict[str, Any] = {}
         self._ahead: tuple[int, Future] | None = None
+        self._observer: ThreadPoolExecutor | None = None
+        self._blas: ThreadpoolController | None = None
+        self._closed = False
         self.height_offset = 0.0
         """mm added to every decoded pose's root height (``calibrate_height``, set by init)."""
 
@@ -288,31 +290,71 @@ class ParticleFilter:
         """True when every frame has been tracked."""
         return self.frame >= self.n_frames
 
-    # ---- stepping -------------------------------------------------------------------------
-    def step_stage(self) -> StageResult:
-        """Run the next of the five stages of the current frame."""
+    # ---- resources ------------------------------------------------------------------------
+    def close(self) -> None:
+        """Wait for the frame being observed ahead and stop the filter's observer thread.
+
+        The filter can still be read (records, state) but not stepped. Closing twice is fine;
+        ``with ParticleFilter(...) as pf:`` closes on leaving the block.
+        """
+        self.settle()
+        self._closed = True
+        observer, self._observer = self._observer, None
+        if observer is not None:
+            observer.shutdown(wait=True)
+
+    def __enter__(self) -> ParticleFilter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _blas_limits(self):
+        """A context that runs BLAS on one thread, restoring the previous limits on exit.
+
+        The products of a stage are small (1000 particles), and on a few cores threading them
+        costs more time than it saves (the likelihood took 2.5 times longer on two threads).
+        The controller (which finds the loaded BLAS libraries, about 2 ms) is the filter's own.
+        """
+        if self._blas is None:
+            self._blas = ThreadpoolController()
+        return self._blas.limit(limits=1, user_api="blas")
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the particle filter is closed")
         if self._state is None:
             self.init()
         if self.done:
             raise RuntimeError(f"all {self.n_frames} frames are tracked")
-        name = STAGES[self.stage]
-        start = time.perf_counter()
-        with _blas_controller().limit(limits=1, user_api="blas"):
-            getattr(self, "_" + name)()
-        seconds = time.perf_counter() - start
-        self._pending["seconds"][self.stage] = seconds
-        frame, record = self.frame, None
-        self.stage += 1
-        if self.stage == len(STAGES):
-            record = self._finish_frame()
+
+    # ---- stepping -------------------------------------------------------------------------
+    def step_stage(self) -> StageResult:
+        """Run the next of the five stages of the current frame; the result carries a copy
+        of the particles after it (what the step-through display draws)."""
+        self._check_open()
+        frame, name = self.frame, STAGES[self.stage]
+        with self._blas_limits():
+            seconds, record = self._run_stage()
         return StageResult(frame, name, self.state, seconds, record)
 
     def step(self) -> FrameRecord:
         """Run the rest of the current frame (all five stages from the start of a frame)."""
-        while True:
-            result = self.step_stage()
-            if result.record is not None:
-                return result.record
+        self._check_open()
+        with self._blas_limits():
+            while True:
+                _, record = self._run_stage()
+                if record is not None:
+                    return record
+
+    def _run_stage(self) -> tuple[float, FrameRecord | None]:
+        """Run the next stage; its seconds, and the frame's record when it completed one."""
+        start = time.perf_counter()
+        getattr(self, "_" + STAGES[self.stage])()
+        seconds = time.perf_counter() - start
+        self._pending["seconds"][self.stage] = seconds
+        self.stage += 1
+        return seconds, self._finish_frame() if self.stage == len(STAGES) else None
 
     def run(self, progress: Callable[[int], None] | None = None, **header: Any):
         """Track every remaining frame and return the :class:`TrackingRun`.
@@ -353,8 +395,9 @@ class ParticleFilter:
 
     # ---- the five stages ------------------------------------------------------------------
     def _observation(self) -> Observation:
-        """This frame's observation; a video's next frame is then decoded and observed on a
-        worker thread (OpenCV releases the GIL) while this frame's five stages run."""
+        """This frame's observation; a video's next frame is then decoded and observed on the
+        filter's own worker thread (OpenCV releases the GIL) while this frame's five stages
+        run. One thread is enough: a filter has at most one frame ahead."""
         if not isinstance(self.observations, CaptureBundle):
             return self._observation_at(self.frame)
         ahead = self._ahead
@@ -365,8 +408,11 @@ class ParticleFilter:
             self.settle()
             observation = self._observation_at(self.frame)
         if self.frame + 1 < self.n_frames:
-            self._ahead = (self.frame + 1,
-                           _prefetcher().submit(self._observation_at, self.frame + 1))
+            if self._observer is None:
+                self._observer = ThreadPoolExecutor(max_workers=1,
+                                                    thread_name_prefix="gpdmgraph-observe")
+            self._ahead = (self.frame + 1, self._observer.submit(self._observation_at,
+                                                                 self.frame + 1))
         return observation
 
     def settle(self) -> None:
@@ -451,22 +497,6 @@ class ParticleFilter:
         st["poses"] = np.asarray(self.model.decode(st["space"], st["z"]), dtype=float)
         st["poses"][:, self.spec.dim - len(ROOT_TERMS)] += self.height_offset
         st["markers"] = self.spec.markers(st["poses"], st["ground"], st["heading"])
-
-
-@functools.cache
-def _prefetcher() -> ThreadPoolExecutor:
-    """The worker threads that observe the next video frame ahead of each filter; a filter has
-    at most one frame ahead, so filters running side by side (the app's jobs) do not queue
-    behind each other until there are more of them than workers."""
-    return ThreadPoolExecutor(max_workers=4, thread_name_prefix="gpdmgraph-observe")
-
-
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    """The BLAS thread pools (found once). Each stage runs with BLAS on one thread: its matrix
-    products are small (1000 particles), and on a few cores threading them costs more time
-    than it saves (the likelihood takes 2.5 times longer on two threads)."""
-    return ThreadpoolController()
 
 
 def move_roots(poses: np.ndarray, ground: np.ndarray, heading: np.ndarray, fps: float,

@@ -89,17 +89,17 @@ def track_bundle(bundle_path: str | Path, model_path: str | Path | None, method:
     """Track a capture bundle and (when ``out`` is given) save the run files."""
     with CaptureBundle.open(bundle_path) as bundle:
         dynamics = make_dynamics(model_path, method, bundle)
-        pf = ParticleFilter(dynamics, bundle, bundle.camera, settings=settings,
-                            rng=np.random.default_rng(seed))
         if initial is None and bundle.truth is None:
             raise BundleError("the capture has no truth.npz: give an initial pose "
                               "(--init-pose)", bundle.path)
-        if initial is not None:
-            pf.init(initial.pose, initial.root)
-        else:
-            pf.init()
-        run = pf.run(progress=progress, method=method, seed=seed, bundle=str(bundle_path),
-                     model_path="" if model_path is None else str(model_path))
+        with ParticleFilter(dynamics, bundle, bundle.camera, settings=settings,
+                            rng=np.random.default_rng(seed)) as pf:
+            if initial is not None:
+                pf.init(initial.pose, initial.root)
+            else:
+                pf.init()
+            run = pf.run(progress=progress, method=method, seed=seed, bundle=str(bundle_path),
+                         model_path="" if model_path is None else str(model_path))
     if out is not None:
         run.save(out)
     return run
