@@ -152,16 +152,25 @@ def load_run(path: Path, run_id: str, data_dir: Path) -> RunData:
 
 
 def _referenced(value: object, run_path: Path, data_dir: Path) -> Path | None:
-    """A bundle/model path named in a run header: absolute, or relative to the run file or the
-    data folder; None when absent or not found."""
+    """A bundle/model path named in a run header, or None when absent or not found.
+
+    Tried in order: the path itself (absolute, or as read by :meth:`TrackingRun.load`, which
+    resolves the current format's paths against the run file); relative to the run file's
+    folder; relative to the data folder; then ever shorter tails of it in those two folders.
+    The tails find the files of older runs, whose paths were relative to the folder the
+    command ran in (``gpdmgraph-data/demo/walking-test``), and of data folders that moved.
+    """
     if not isinstance(value, str) or not value:
         return None
     candidate = Path(value)
-    options = [candidate] if candidate.is_absolute() else [run_path.parent / candidate,
-                                                           data_dir / candidate]
-    for option in options:
-        if option.exists():
-            return option.resolve()
+    if candidate.is_absolute() and candidate.exists():
+        return candidate.resolve()
+    parts = candidate.parts[1:] if candidate.is_absolute() else candidate.parts
+    for start in range(len(parts)):
+        tail = Path(*parts[start:])
+        for base in (run_path.parent, data_dir):
+            if (base / tail).exists():
+                return (base / tail).resolve()
     return None
 
 

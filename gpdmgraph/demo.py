@@ -15,6 +15,7 @@ import numpy as np
 from gpdmgraph import datasets
 from gpdmgraph.graph.io import load_model, save_model
 from gpdmgraph.graph.model import learn_model
+from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import track_bundle
@@ -42,8 +43,13 @@ class DemoResult:
 
 
 def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
-              progress: Progress | None = None) -> DemoResult:
-    """Walking protocol, graph method; reuses the model and capture already in ``out_dir``."""
+              progress: Progress | None = None, test_frames: int | None = None,
+              segment_settings: SegmentSettings | None = None) -> DemoResult:
+    """Walking protocol, graph method; reuses the model and capture already in ``out_dir``.
+
+    ``test_frames`` keeps only the first frames of the test capture and ``segment_settings``
+    replaces the learning defaults: the tests make a quick demo with both, by this same path.
+    """
     report = progress or (lambda _fraction, _what: None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -55,18 +61,20 @@ def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
     else:
         report(0.0, "learning the walking graph")
         start = time.perf_counter()
-        graph = learn_model(walking.training_motions(), "graph",
+        graph = learn_model(walking.training_motions(), "graph", segment_settings,
                             callback=lambda done, total: report(0.4 * done / max(total, 1),
                                                                 "learning the walking graph"))
         train_seconds = time.perf_counter() - start
         save_model(graph, model_path)
+    test = walking.test_motion()
+    if test_frames is not None:
+        test = test.select(1, min(int(test_frames), test.n_frames))
     if not (bundle_path / "camera.json").is_file():
-        test = walking.test_motion()
         report(0.4, "rendering the test capture")
         render_motion(test, bundle_path, seed=seed, spec=graph.spec,
                       progress=lambda i: report(0.4 + 0.1 * i / test.n_frames, "rendering"))
     report(0.5, "tracking")
-    frames = walking.test_motion().n_frames
+    frames = test.n_frames
     run = track_bundle(bundle_path, model_path, "graph", FilterSettings(particles=particles),
                        seed, out=run_path,
                        progress=lambda i: report(0.5 + 0.5 * i / frames, "tracking"))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -296,3 +297,55 @@ def test_broken_run_files_get_a_clear_422(client: TestClient, data_dir: Path) ->
     finally:
         (broken / "cut.run.npz").unlink()
         broken.rmdir()
+
+
+def _demo_client(data_dir: Path, tmp_path: Path) -> TestClient:
+    state = AppState(data_dir, Registry(data_dir), AnnotationStore(tmp_path / "a.sqlite"),
+                     JobManager({}))
+    return TestClient(create_app(state))
+
+
+def test_the_demo_run_opens_with_its_capture_and_model(demo_data, tmp_path: Path) -> None:
+    stored = json.loads(str(np.load(demo_data.run_file)["header"]))
+    assert (stored["bundle"], stored["model"], stored["paths"]) == (
+        "walking-test", "walking.gpdmgraph.npz", "run-file")
+    with _demo_client(demo_data.data_dir, tmp_path) as client:
+        summary = client.get(f"/api/runs/{demo_data.run_id}").json()
+        assert summary["bundle"] == str(demo_data.data_dir / "demo/walking-test")
+        assert summary["model"] == str(demo_data.data_dir / "demo/walking.gpdmgraph.npz")
+        assert summary["frames"] == 30 and len(summary["error_mm_per_frame"]) == 30
+        frame = client.get(f"/api/runs/{demo_data.run_id}/video/29")
+        assert frame.status_code == 200 and frame.content[:2] == b"\xff\xd8"
+
+
+def test_a_moved_data_folder_keeps_its_runs_whole(demo_data, tmp_path: Path) -> None:
+    moved = tmp_path / "elsewhere" / "data"
+    shutil.copytree(demo_data.data_dir, moved)
+    with _demo_client(moved, tmp_path) as client:
+        summary = client.get(f"/api/runs/{demo_data.run_id}").json()
+    assert summary["bundle"] == str(moved / "demo/walking-test")
+    assert summary["model"] == str(moved / "demo/walking.gpdmgraph.npz")
+
+
+@pytest.mark.parametrize("bundle, model", [
+    ("gpdmgraph-data/demo/walking-test", "gpdmgraph-data/demo/walking.gpdmgraph.npz"),
+    ("/home/someone/gpdmgraph-data/demo/walking-test", "/nowhere/demo/walking.gpdmgraph.npz"),
+    ("demo/walking-test", "demo/walking.gpdmgraph.npz"),
+])
+def test_older_run_files_find_their_capture_and_model(demo_data, tmp_path: Path, bundle: str,
+                                                      model: str) -> None:
+    """Run files written before paths were stored relative to the run file: relative to the
+    folder the command ran in, absolute on another machine, or relative to the data folder."""
+    data = tmp_path / "data"
+    shutil.copytree(demo_data.data_dir, data)
+    npz = data / "demo" / "walking-graph.run.npz"
+    with np.load(npz, allow_pickle=False) as loaded:
+        arrays = {k: loaded[k] for k in loaded.files}
+    header = json.loads(str(arrays["header"]))
+    del header["paths"]
+    header.update(bundle=bundle, model=model)
+    np.savez(npz, **{**arrays, "header": np.array(json.dumps(header))})
+    with _demo_client(data, tmp_path) as client:
+        summary = client.get(f"/api/runs/{demo_data.run_id}").json()
+    assert summary["bundle"] == str(data / "demo/walking-test")
+    assert summary["model"] == str(data / "demo/walking.gpdmgraph.npz")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -93,3 +94,20 @@ def test_other_version_truncated_and_foreign_files_raise_run_file_errors(tmp_pat
 
 def test_run_paths_name_both_files(tmp_path):
     assert run_paths(tmp_path / "a.run.json") == (tmp_path / "a.run.npz", tmp_path / "a.run.json")
+
+
+def test_paths_are_stored_relative_to_the_run_file(tmp_path, monkeypatch):
+    (tmp_path / "data/demo/capture").mkdir(parents=True)
+    monkeypatch.chdir(tmp_path)
+    run = make_run(3, 10)
+    run.header.update(bundle="data/demo/capture", model=str(tmp_path / "data/models/m.npz"))
+    npz = run.save(Path("data/demo/walk"))
+    with np.load(npz, allow_pickle=False) as data:
+        stored = json.loads(str(data["header"]))
+    assert (stored["bundle"], stored["model"]) == ("capture", "../models/m.npz")
+    assert json.loads((tmp_path / "data/demo/walk.run.json").read_text())["bundle"] == "capture"
+    monkeypatch.chdir(tmp_path / "data")
+    loaded = TrackingRun.load(tmp_path / "data/demo/walk.run.npz")
+    assert loaded.header["bundle"] == str(tmp_path / "data/demo/capture")
+    assert loaded.header["model"] == str(tmp_path / "data/models/m.npz")
+    assert "paths" not in loaded.header

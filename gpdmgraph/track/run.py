@@ -7,11 +7,19 @@ int16, latent z float16, weight float32), the jumps between spaces (T, K, K), ES
 each of the five stages, frame numbers, and where truth exists the true markers and the error.
 The ``.json`` is a readable summary. No pickle: plain arrays, ``allow_pickle=False``. 600 frames
 x 1000 particles x d = 3 take about 10 MB.
+
+Paths travel with the file: on disk, ``bundle`` and ``model`` are relative to the run file's
+folder (POSIX separators; ``header["paths"] == "run-file"`` says so), so a data folder can be
+moved or copied and its runs still find their capture and model. In memory they are usable from
+the current directory (``load`` resolves them against the file). Older files without ``paths``
+hold them as given when they were written (often relative to the folder the command ran in);
+they are returned as stored, and readers such as the app search for them in the data folder.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +39,9 @@ ARRAYS = ("estimate_markers", "estimate_pose", "estimate_ground", "estimate_head
 OPTIONAL = ("truth_markers", "error_mm")
 HEADER_KEYS = ("format", "version", "method", "settings", "seed", "bundle", "model", "frames",
                "particles", "spaces", "latent_dim")
+PATH_KEYS = ("bundle", "model")
+RELATIVE_TO_RUN = "run-file"
+"""``header["paths"]`` of files whose ``bundle`` and ``model`` are relative to the run file."""
 
 
 def run_paths(path: str | Path) -> tuple[Path, Path]:
@@ -129,10 +140,11 @@ class TrackingRun:
         """Write ``<name>.run.npz`` and ``<name>.run.json`` atomically; returns the ``.npz``."""
         npz, summary = run_paths(path)
         npz.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"header": np.array(json.dumps(self.header))}
+        stored = TrackingRun(_paths_relative_to(self.header, npz.parent), self.arrays)
+        payload = {"header": np.array(json.dumps(stored.header))}
         payload.update({k: v for k, v in self.arrays.items() if k in ARRAYS + OPTIONAL})
         write_npz(npz, payload)
-        write_text(summary, json.dumps(self.summary(), indent=2) + "\n")
+        write_text(summary, json.dumps(stored.summary(), indent=2) + "\n")
         return npz
 
     @classmethod
@@ -152,7 +164,35 @@ class TrackingRun:
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
             raise RunFileError(f"run file is truncated or corrupt ({exc})", npz) from None
         _validate(header, arrays, npz)
-        return cls(header, arrays)
+        return cls(_paths_resolved_from(header, npz.parent), arrays)
+
+
+def _paths_relative_to(header: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """The header as stored in a run file in ``folder``: bundle and model relative to it."""
+    out = dict(header)
+    for key in PATH_KEYS:
+        value = header.get(key)
+        if isinstance(value, str) and value:
+            absolute = os.path.abspath(value)
+            try:
+                value = os.path.relpath(absolute, os.path.abspath(folder))
+            except ValueError:  # another drive (Windows): only an absolute path can name it
+                value = absolute
+            out[key] = Path(value).as_posix()
+    out["paths"] = RELATIVE_TO_RUN
+    return out
+
+
+def _paths_resolved_from(header: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """The header of a run file read from ``folder``, with paths usable from here."""
+    if header.get("paths") != RELATIVE_TO_RUN:
+        return header  # an older file: paths as they were given when it was written
+    out = {k: v for k, v in header.items() if k != "paths"}
+    for key in PATH_KEYS:
+        value = header.get(key)
+        if isinstance(value, str) and value and not Path(value).is_absolute():
+            out[key] = os.path.normpath(os.path.join(os.path.abspath(folder), value))
+    return out
 
 
 def _validate(header: Any, arrays: dict[str, np.ndarray], path: Path) -> None:
