@@ -9,7 +9,8 @@ from pathlib import Path
 
 import cv2
 
-from app.geometry import TRACKED_RGB, TRUTH_RGB, draw_bodies
+from app.colors import TRACKED_RGB, TRUTH_RGB
+from app.geometry import draw_bodies
 from app.runs import RunData, VideoFrames
 from gpdmgraph.atomic import atomic_path
 from gpdmgraph.errors import BundleError

@@ -4,7 +4,6 @@
   mesh (one scene message per body per frame instead of ten).
 * :func:`draw_bodies` paints bodies' cones over a video frame, as the coach's 2D view and the
   overlay MP4 show them.
-* :func:`weight_colors` maps particle weights to colours (dark blue, low, to yellow, high).
 * :class:`Islands` places each latent space as its own small 3D island in the scene.
 """
 
@@ -18,10 +17,6 @@ import numpy as np
 from gpdmgraph.vision.body import BodyModel, cones_mesh_arrays
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.likelihood import project_cones
-
-TRACKED_RGB = (230, 120, 30)
-TRUTH_RGB = (40, 170, 90)
-PICKED_RGB = (60, 110, 230)
 
 
 def cones_mesh(body: BodyModel, markers: np.ndarray, sections: int = 12,
@@ -57,19 +52,6 @@ def draw_bodies(image: np.ndarray, camera: Camera, body: BodyModel,
         cv2.addWeighted(layer, alpha, out, 1.0 - alpha, 0.0, dst=out)
         cv2.polylines(out, list(quads), True, color, 1, lineType=cv2.LINE_AA, shift=shift)
     return out
-
-
-_STOPS = np.array([[40, 30, 110], [30, 110, 170], [40, 180, 120], [250, 220, 40]], np.float64)
-
-
-def weight_colors(weights: np.ndarray) -> np.ndarray:
-    """(P, 3) uint8 colours of particle weights, scaled to the frame's largest weight."""
-    w = np.asarray(weights, dtype=np.float64)
-    top = w.max() if w.size and w.max() > 0 else 1.0
-    x = np.clip(w / top, 0.0, 1.0) * (len(_STOPS) - 1)
-    lo = np.minimum(np.floor(x).astype(np.intp), len(_STOPS) - 2)
-    frac = (x - lo)[:, None]
-    return (_STOPS[lo] * (1.0 - frac) + _STOPS[lo + 1] * frac).astype(np.uint8)
 
 
 @dataclass(frozen=True)

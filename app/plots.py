@@ -1,11 +1,25 @@
-"""Data for the particle-filter plots (uPlot series): the weight histogram of one frame and the
-ESS over time with the frames where the weights had degenerated marked."""
+"""Data and settings of the app's uPlot plots: the weight histogram of one frame, the ESS over
+time with the frames where the weights had degenerated marked, and the cursor point every
+time plot shows at the current frame."""
 
 from __future__ import annotations
 
 import numpy as np
 
 HIST_BINS = 24
+PALETTE = ("#e07820", "#2860c0", "#30a050", "#a030a0", "#c03030", "#606060")
+NUMERIC_X = {"x": {"time": False, "auto": True}}
+"""uPlot reads x as unix time unless told otherwise."""
+CURSOR_SERIES = {"label": "cursor", "stroke": "#000000", "width": 0,
+                 "points": {"show": True, "size": 9, "fill": "#000000"}}
+
+
+def cursor(y: np.ndarray, t: int) -> np.ndarray:
+    """A series that is NaN except at frame t, where it is y[t]: the cursor point."""
+    out = np.full(len(y), np.nan)
+    if 0 <= t < len(y):
+        out[t] = y[t]
+    return out
 
 
 def weight_histogram(weights: np.ndarray, bins: int = HIST_BINS) -> tuple[np.ndarray, np.ndarray]:

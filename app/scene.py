@@ -20,131 +20,45 @@ Scene units are metres (the library's millimetres / 1000), Y up, ground y = 0.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 import viser
 import viser.transforms as vtf
 
-from app.geometry import (
+from app.colors import (
+    CANDIDATE_RGB,
+    LINK_RGB,
+    LIT_RGB,
     PICKED_RGB,
     TRACKED_RGB,
+    TRAJECTORY_RGB,
     TRUTH_RGB,
-    Islands,
-    cones_mesh,
-    draw_bodies,
+    trail_colors,
     weight_colors,
 )
+from app.geometry import Islands, cones_mesh, draw_bodies
+from app.layout import (
+    MM,
+    TRAIL_FRAMES,
+    CameraView,
+    ModelLayout,
+    best_particles,
+    camera_views,
+    frame_axes,
+    ground_extent,
+    link_segments,
+    model_layout,
+    trail_segments,
+)
+from app.picking import Pick, pick_in_island, side_offset_mm
 from app.runs import Registry, RunData, VideoFrames
 from gpdmgraph.errors import InputError
 from gpdmgraph.vision.body import BodyModel
 from gpdmgraph.vision.camera import Camera
 
-MM = 1e-3
 PREVIEW_WIDTH = 320
 LAYERS = ("tracked", "truth", "camera", "latent", "particles", "links", "trail")
-TRAIL_FRAMES = 20
-VIEWS = ("body", "latent", "camera")
-LIT_RGB = (255, 90, 20)
-
-
-@dataclass
-class ModelLayout:
-    """What the latent islands show: per space its learned latent trajectory (N_k, d), the
-    candidates as (space, latent point), and the graph's links as (from space, to space)."""
-
-    trajectories: list[np.ndarray]
-    candidates: list[tuple[int, np.ndarray]]
-    links: list[tuple[int, int]]
-    from_model: bool
-    model: object | None = None
-    """The loaded model (decodes latent points to poses), when it could be read."""
-
-
-@dataclass
-class Pick:
-    """A latent point the user clicked: where it is and the pose it decodes to."""
-
-    space: int
-    index: int
-    kind: str                 # "training frame" or "particle"
-    z: np.ndarray             # (d,)
-    pose: np.ndarray | None   # (D,) decoded pose vector, None without a model
-    markers: np.ndarray | None  # (15, 3) mm, placed beside the tracked body
-
-    def describe(self) -> str:
-        return f"space {self.space}, {self.kind} {self.index}"
-
-
-@dataclass(frozen=True)
-class CameraView:
-    """Where the 3D view looks from (scene metres): ``position`` looking at ``look_at``."""
-
-    position: tuple[float, float, float]
-    look_at: tuple[float, float, float]
-
-
-def model_layout(run: RunData) -> ModelLayout:
-    """The layout from the run's model file; without a readable model, from the run itself
-    (each space's particles over all frames; links = the jumps the run made)."""
-    if run.model_path is not None:
-        try:
-            return _layout_from_model(run)
-        except (InputError, ImportError):
-            pass
-    space = run.arrays["particles_space"].reshape(-1).astype(np.intp)
-    z = run.arrays["particles_z"].reshape(-1, run.arrays["particles_z"].shape[-1])
-    trajectories = [z[space == k] if np.any(space == k) else np.zeros((1, z.shape[1]))
-                    for k in range(run.n_spaces)]
-    total = run.arrays["jumps"].sum(axis=0)
-    links = [(int(i), int(j)) for i, j in zip(*np.nonzero(total), strict=True) if i != j]
-    return ModelLayout(trajectories, [], links, from_model=False)
-
-
-def _layout_from_model(run: RunData) -> ModelLayout:
-    from gpdmgraph.graph.io import load_model
-
-    model = load_model(run.model_path)
-    trajectories = [np.asarray(g.Z_) for g in model.gpdms]
-    links = {(int(a), int(b)) for a, b in getattr(model, "links", np.zeros((0, 2)))}
-    candidates = []
-    found = getattr(model, "candidates", None)
-    if found is not None:
-        for k, z in zip(found.space, found.latent, strict=True):
-            candidates.append((int(k), np.asarray(z)))
-            links.update((int(j), int(k)) for j in range(model.n_spaces) if j != k)
-    return ModelLayout(trajectories, candidates, sorted(links), from_model=True, model=model)
-
-
-def best_particles(run: RunData) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame the highest-weight particle's space (T,) and latent point (T, d): the
-    estimate's place in latent space (its pose is the run's estimate pose)."""
-    a = run.arrays
-    best = np.argmax(a["particles_weight"], axis=1)
-    rows = np.arange(run.n_frames)
-    return a["particles_space"][rows, best].astype(np.intp), a["particles_z"][rows, best]
-
-
-def nearest_to_ray(points: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> int:
-    """Index of the point (N, 3) nearest the ray (points behind the origin count as far)."""
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / max(np.linalg.norm(d), 1e-12)
-    rel = np.asarray(points, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
-    along = rel @ d
-    dist = np.linalg.norm(rel - along[:, None] * d, axis=1)
-    return int(np.argmin(np.where(along > 0, dist, np.inf)))
-
-
-def _shifted(eye: np.ndarray, target: np.ndarray, fraction: float = 0.2) -> CameraView:
-    """A view from ``eye`` with ``target`` moved left of the middle of the picture, out from
-    under the GUI panel on the right: eye and look-at slide right by ``fraction`` of the
-    viewing distance."""
-    sight = target - eye
-    right = np.cross(sight, (0.0, 1.0, 0.0))
-    right = right / max(np.linalg.norm(right), 1e-9)
-    shift = right * fraction * float(np.linalg.norm(sight))
-    return CameraView(tuple(eye + shift), tuple(target + shift))
 
 
 class SceneView:
@@ -212,9 +126,7 @@ class SceneView:
         scene.reset()
         self._handles.clear()
         self._latent_static.clear()
-        ground = run.arrays["estimate_markers"][:, 0, [0, 2]] * MM
-        mid = 0.5 * (ground.min(axis=0) + ground.max(axis=0))
-        extent = float(max(8.0, np.ptp(ground, axis=0).max() + 6.0))
+        mid, extent = ground_extent(run.arrays["estimate_markers"])
         scene.add_grid("/ground", width=extent, height=extent, plane="xz", cell_size=0.5,
                        section_size=1.0, position=(mid[0], 0.0, mid[1]))
         faces = cones_mesh(self.body, run.arrays["estimate_markers"][0])[1]
@@ -234,41 +146,10 @@ class SceneView:
                 "/camera", fov=float(fov), aspect=cam.width / cam.height, scale=0.35,
                 color=(60, 60, 60), wxyz=vtf.SO3.from_matrix(cam.R.T).wxyz,
                 position=cam.center * MM, image=self._preview(0), format="jpeg")
-        body, forward, right = self._frame_axes(mid)
+        body, forward, right = frame_axes(mid, self.camera)
         self._build_latent(run, body + forward * 1.2 + (0.0, 1.7, 0.0), right)
-        self.views = self._camera_views(body, forward)
+        self.views = camera_views(self.islands, body, forward, self.camera)
         self.set_view("body")
-
-    def _frame_axes(self, mid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The body's middle (scene metres) and the video camera's horizontal forward and
-        right directions (+z and +x without a camera)."""
-        body = np.array([mid[0], 0.9, mid[1]])
-        if self.camera is None:
-            return body, np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
-        forward = body - self.camera.center * MM
-        forward[1] = 0.0
-        forward /= max(np.linalg.norm(forward), 1e-9)
-        right = np.cross(forward, (0.0, 1.0, 0.0))
-        return body, forward, right
-
-    def _camera_views(self, body: np.ndarray, forward: np.ndarray) -> dict[str, CameraView]:
-        """The three framings: the body in front of its latent islands from 35 degrees off the
-        video camera's axis (so the frustum stands aside instead of hiding the body), the
-        islands close up from the front, and the video camera's own view."""
-        islands = self.islands.origins.mean(axis=0)
-        width = float(np.linalg.norm(self.islands.origins[-1] - self.islands.origins[0])) + 0.9
-        angle = np.radians(35.0)
-        c, s = np.cos(angle), np.sin(angle)
-        back = -np.array([c * forward[0] + s * forward[2], 0.0, -s * forward[0] + c * forward[2]])
-        target = body + 0.45 * (islands - body)
-        body_view = _shifted(target + back * (1.6 + 0.9 * width) + (0.0, 0.8, 0.0), target)
-        latent_view = _shifted(islands - forward * (0.5 + 0.8 * width) + (0.0, 0.35, 0.0),
-                               islands)
-        views = {"body": body_view, "latent": latent_view}
-        if self.camera is not None:
-            eye = self.camera.center * MM
-            views["camera"] = CameraView(tuple(eye), tuple(eye + self.camera.R[2] * 4.0))
-        return views
 
     def set_view(self, name: str) -> CameraView | None:
         """Point this tab's 3D camera at one of :data:`VIEWS` (the whole server's initial
@@ -310,7 +191,7 @@ class SceneView:
             pts = isl.to_scene(np.full(len(traj), k), traj)
             if layout.from_model and len(pts) >= 2:
                 static.append(scene.add_spline_catmull_rom(
-                    f"/latent/space{k}/trajectory", pts, color=(90, 90, 160), thickness=0.006))
+                    f"/latent/space{k}/trajectory", pts, color=TRAJECTORY_RGB, thickness=0.006))
             static.append(scene.add_label(f"/latent/space{k}/label", f"space {k}",
                                           position=tuple(isl.origins[k] + (0.0, 0.5, 0.0))))
             box = scene.add_box(f"/latent/space{k}/box", color=(180, 180, 200),
@@ -323,13 +204,13 @@ class SceneView:
             spaces = np.array([c[0] for c in layout.candidates])
             cz = np.stack([c[1] for c in layout.candidates])
             static.append(scene.add_point_cloud(
-                "/latent/candidates", isl.to_scene(spaces, cz), colors=(200, 40, 160),
+                "/latent/candidates", isl.to_scene(spaces, cz), colors=CANDIDATE_RGB,
                 point_size=0.03, point_shape="diamond"))
         h["links"] = scene.add_line_segments("/links/all", self._link_points(layout.links),
-                                             colors=(130, 130, 150), thickness=0.006,
+                                             colors=LINK_RGB, thickness=0.006,
                                              visible=bool(layout.links))
         h["lit"] = scene.add_line_segments("/links/lit", self._link_points([(0, 0)]),
-                                           colors=(255, 90, 20), thickness=0.016, visible=False)
+                                           colors=LIT_RGB, thickness=0.016, visible=False)
         p = run.n_particles
         h["particles"] = scene.add_point_cloud(
             "/latent/particles", np.zeros((p, 3), np.float32), colors=np.zeros((p, 3), np.uint8),
@@ -342,24 +223,7 @@ class SceneView:
                                                 visible=False)
 
     def _link_points(self, links: list[tuple[int, int]]) -> np.ndarray:
-        """(2L, 2, 3) segments drawing each link a -> b as an arch from the top of island a to
-        the top of island b (the islands stand in a row, so straight lines would overlap);
-        a -> b and b -> a arch on opposite sides of the row."""
-        if not links:
-            links = [(0, 0)]
-        a = np.array([i for i, _ in links])
-        b = np.array([j for _, j in links])
-        top = np.array([0.0, 0.45, 0.0])
-        src = self.islands.origins[a] + top
-        dst = self.islands.origins[b] + top
-        span = np.linalg.norm(dst - src, axis=1, keepdims=True)
-        row = self.islands.origins[-1] - self.islands.origins[0]
-        depth = np.cross(row, (0.0, 1.0, 0.0))
-        depth = depth / max(np.linalg.norm(depth), 1e-9)
-        side = np.where(a < b, 1.0, -1.0)[:, None] * 0.12 * depth
-        mid = 0.5 * (src + dst) + (0.0, 1.0, 0.0) * (0.15 + 0.2 * span) + side
-        return np.concatenate([np.stack([src, mid], 1), np.stack([mid, dst], 1)]
-                              ).astype(np.float32)
+        return link_segments(self.islands, links)
 
     def _preview(self, t: int) -> np.ndarray:
         """The video frame t at preview size (RGB), or a grey frame without a video."""
@@ -439,24 +303,15 @@ class SceneView:
             name, points, colors=colors, thickness=thickness)
 
     def trail_segments(self, t: int) -> np.ndarray:
-        """(S, 2, 3) scene segments joining the estimate's latent points over the last
-        :data:`TRAIL_FRAMES` frames up to t, within a space (a jump breaks the trail)."""
-        lo = max(0, t - TRAIL_FRAMES)
-        pts = self._best_points[lo:t + 1]
-        same = self._best_space[lo:t] == self._best_space[lo + 1:t + 1]
-        return np.stack([pts[:-1][same], pts[1:][same]], axis=1)
+        """(S, 2, 3) scene segments of the estimate's latent trail up to frame t."""
+        return trail_segments(self._best_points, self._best_space, t, TRAIL_FRAMES)
 
     def _show_trail(self, t: int) -> None:
         trail = self._handles["trail"]
         segments = self.trail_segments(t)
         on = self.visible["trail"] and self.visible["latent"] and len(segments) > 0
         if on:
-            n = len(segments)
-            fade = np.linspace(0.25, 1.0, n)[:, None, None]
-            light = np.array([235, 190, 150], np.float64)
-            colors = light + (np.array(TRACKED_RGB, np.float64) - light) * fade
-            self._replace_lines("trail", segments,
-                                np.broadcast_to(colors, (n, 2, 3)).astype(np.uint8), 0.012)
+            self._replace_lines("trail", segments, trail_colors(len(segments)), 0.012)
         else:
             trail.visible = False
 
@@ -478,17 +333,10 @@ class SceneView:
         click ray, and show its decoded pose beside the tracked body."""
         with self.lock:
             run, t = self.run, self.frame
-            traj = self.layout.trajectories[space]
-            mask = run.arrays["particles_space"][t] == space
-            z_particles = run.arrays["particles_z"][t][mask]
-            z_all = np.concatenate([traj, z_particles]) if len(z_particles) else traj
-            points = self.islands.to_scene(np.full(len(z_all), space), z_all)
-            i = nearest_to_ray(points, np.asarray(origin), np.asarray(direction))
-            if i < len(traj):
-                kind, index = "training frame", i
-            else:
-                kind, index = "particle", int(np.flatnonzero(mask)[i - len(traj)])
-            return self.pick(space, z_all[i], kind, index)
+            kind, index, z = pick_in_island(self.islands, space, self.layout.trajectories[space],
+                                            run.arrays["particles_space"][t],
+                                            run.arrays["particles_z"][t], origin, direction)
+            return self.pick(space, z, kind, index)
 
     def pick(self, space: int, z: np.ndarray, kind: str = "latent point", index: int = -1) -> Pick:
         """Show the pose latent point z (d,) of ``space`` decodes to, as a third body placed
@@ -500,7 +348,7 @@ class SceneView:
             pose = markers = None
             if model is not None:
                 pose = np.asarray(model.decode(np.array([space]), z[None]))[0]
-                ground = run.arrays["estimate_ground"][t] + self._side_offset_mm()
+                ground = run.arrays["estimate_ground"][t] + side_offset_mm(self.camera)
                 markers = model.spec.markers(pose[None], ground[None],
                                              np.array([run.arrays["estimate_heading"][t]]))[0]
             self.picked = Pick(space, index, kind, z, pose, markers)
@@ -529,13 +377,6 @@ class SceneView:
         self.target.flush()
         for callback in self._pick_listeners:
             callback(None)
-
-    def _side_offset_mm(self) -> np.ndarray:
-        """(2,) ground offset (mm) of one metre to the right as the video camera sees it."""
-        if self.camera is None:
-            return np.array([1000.0, 0.0])
-        right = self.camera.R[0, [0, 2]]
-        return 1000.0 * right / max(np.linalg.norm(right), 1e-9)
 
     # -- live filter ------------------------------------------------------------------------
 

@@ -12,11 +12,14 @@ import viser
 from test_api import RUN_ID, make_small_run
 
 from app.angles import JOINTS, angles_table, joint_angles
-from app.geometry import Islands, cone_polygons, cones_mesh, weight_colors
+from app.colors import weight_colors
+from app.geometry import Islands, cone_polygons, cones_mesh
 from app.gui import Gui
+from app.layout import TRAIL_FRAMES, best_particles, model_layout
+from app.picking import nearest_to_ray
 from app.plots import degenerate_frames, weight_histogram
 from app.runs import Registry
-from app.scene import TRAIL_FRAMES, SceneView, best_particles, model_layout, nearest_to_ray
+from app.scene import SceneView
 from app.stepper import LiveStepper
 from app.store import AnnotationStore
 from gpdmgraph.track.filter import STAGES
@@ -216,31 +219,34 @@ def test_gui_drives_one_scene(scene: SceneView, tmp_path: Path) -> None:
     gui = Gui(server, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
     try:
         run = scene.run
-        gui.jump.value = 7
-        gui.go_to(3)
+        gui.playback.jump.value = 7
+        gui.playback.go_to(3)
         assert scene.frame == 3
-        gui._transport("N ▶")
+        gui.playback.transport_step("N ▶")
         assert scene.frame == 10
-        gui._transport("◀ 1")
+        gui.playback.transport_step("◀ 1")
         assert scene.frame == 9
         # hotkeys run on viser's thread pool: steps pressed together must all count
         with ThreadPoolExecutor(8) as pool:
-            list(pool.map(gui.step, [1] * 12 + [-1] * 4))
-        assert scene.frame == int(gui.slider.value) == 17
-        gui.go_to(9)
-        assert "| knee flexion |" in gui.angles.content and "truth L" in gui.angles.content
+            list(pool.map(gui.playback.step, [1] * 12 + [-1] * 4))
+        assert scene.frame == int(gui.playback.slider.value) == 17
+        gui.playback.go_to(9)
+        angles = gui.coach.angles.content
+        assert "| knee flexion |" in angles and "truth L" in angles
         x, y = weight_histogram(run.arrays["particles_weight"][9])
-        np.testing.assert_array_equal(gui.hist.data[1], y)
-        assert np.nanmax(gui.ess_plot.data[3]) == pytest.approx(run.arrays["ess"][9])
-        gui.loop_range.value = (5, 8)
-        assert [gui.next_play_frame(t) for t in (5, 7, 8, 20)] == [6, 8, 5, 5]
-        gui.loop.value = False
-        assert gui.next_play_frame(8) == 9 and gui.next_play_frame(run.n_frames - 1) is None
-        gui.live_init.value = "training frame"
-        gui.live_frame.value = 12
-        info = gui.live(None, "start")
+        np.testing.assert_array_equal(gui.filter.hist.data[1], y)
+        assert np.nanmax(gui.filter.ess_plot.data[3]) == pytest.approx(run.arrays["ess"][9])
+        gui.playback.loop_range.value = (5, 8)
+        assert [gui.playback.next_play_frame(t) for t in (5, 7, 8, 20)] == [6, 8, 5, 5]
+        gui.playback.loop.value = False
+        playback = gui.playback
+        assert playback.next_play_frame(8) == 9
+        assert playback.next_play_frame(run.n_frames - 1) is None
+        gui.filter.live_init.value = "training frame"
+        gui.filter.live_frame.value = 12
+        info = gui.filter.live(None, "start")
         assert info["start"].startswith("training pose (space ")
-        assert gui.live(None, "frame")["stage"] == "mapping"
+        assert gui.filter.live(None, "frame")["stage"] == "mapping"
     finally:
         gui.close()
 

@@ -1,0 +1,40 @@
+"""The GUI panels beside the 3D scene: the playback bar on top and one panel per tab.
+
+Each panel builds its controls on one tab's ``client.gui``, and has its own ``set_run(run)``
+(the selected run changed) and ``on_frame(t)`` (the time cursor moved) handlers, called by
+:class:`app.gui.Gui`, which owns the run selector and the tabs. What the panels share (the
+scene, the registry, the annotation store, the jobs) comes in one :class:`Context`.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import viser
+
+from app.runs import Registry
+from app.scene import SceneView
+from app.store import AnnotationStore
+
+ExportStarter = Callable[[str], str]
+"""Starts the overlay export of a run id in the background, returns the job id."""
+
+
+@dataclass
+class Context:
+    """What every panel of one tab works with."""
+
+    target: viser.ViserServer | viser.ClientHandle
+    scene: SceneView
+    registry: Registry
+    store: AnnotationStore
+    jobs: object | None = None
+    start_export: ExportStarter | None = None
+    stop: threading.Event = field(default_factory=threading.Event)
+    """Set when the tab closes: background loops of its panels end."""
+
+    @property
+    def gui(self):
+        return self.target.gui

@@ -1,0 +1,160 @@
+"""The Filter tab: the live step-through of the particle filter, the weight histogram of the
+frame and the ESS over time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from app.panels import Context
+from app.panels.latent import frame_numbers
+from app.panels.playback import PlaybackPanel
+from app.plots import CURSOR_SERIES, NUMERIC_X, cursor, degenerate_frames, weight_histogram
+from app.runs import RunData
+from app.stepper import LiveStepper
+from gpdmgraph.errors import InputError
+
+INIT_CHOICES = ("truth at frame 0", "training frame", "picked pose")
+
+
+class FilterPanel:
+    """Step-through controls and the particle-filter plots."""
+
+    def __init__(self, ctx: Context, playback: PlaybackPanel):
+        self.ctx = ctx
+        self.playback = playback
+        gui = ctx.gui
+        with gui.add_folder("Step-through (live filter)"):
+            self.live_init = gui.add_dropdown("Start from", INIT_CHOICES,
+                                              initial_value=INIT_CHOICES[0])
+            self.live_frame = gui.add_slider("Training frame", 0, 1, 1, 0, visible=False)
+            self.live_start = gui.add_button("Start live filter")
+            self.live_next = gui.add_button("Next stage ▶", disabled=True)
+            self.live_frame_btn = gui.add_button("Finish frame ▶▶", disabled=True)
+            self.live_status = gui.add_markdown("Runs the filter on this run's capture, "
+                                                "one stage at a time.")
+        self.stats = gui.add_markdown("")
+        self.hist = None
+        self._hist_folder = gui.add_folder("Weights of this frame", expand_by_default=True)
+        self.ess_plot = None
+        self._ess_folder = gui.add_folder("ESS over time", expand_by_default=True)
+        self._ess_data: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._training = None
+        self.stepper = LiveStepper(ctx.scene)
+        self.live_init.on_update(lambda _: self._live_init_changed())
+        self.live_start.on_click(lambda event: self.live(event.client, "start"))
+        self.live_next.on_click(lambda event: self.live(event.client, "stage"))
+        self.live_frame_btn.on_click(lambda event: self.live(event.client, "frame"))
+
+    def set_run(self, run: RunData) -> None:
+        self.stepper.close()
+        self._setup_live(run)
+        self.live_next.disabled = True
+        self.live_frame_btn.disabled = True
+        self._build_plots(run)
+
+    def on_frame(self, run: RunData, t: int) -> None:
+        a = run.arrays
+        head, ess, spaces, jumps = frame_numbers(run, t)
+        top = float(a["particles_weight"][t].max())
+        self.stats.content = "  \n".join([
+            head, ess, f"**largest weight** {top:.3g} ({top * run.n_particles:.1f}× uniform)",
+            spaces, jumps])
+        if self.hist is not None:
+            self.hist.data = weight_histogram(a["particles_weight"][t])
+        if self.ess_plot is not None:
+            x, ess_series, marked = self._ess_data
+            self.ess_plot.data = (x, ess_series, marked, cursor(ess_series, t))
+
+    def close(self) -> None:
+        self.stepper.close()
+
+    def _build_plots(self, run: RunData) -> None:
+        """The weight histogram (log10 of P times the weight; 0 = uniform) and the ESS over
+        time with the frames below half the particles marked."""
+        for name in ("hist", "ess_plot"):
+            if getattr(self, name) is not None:
+                getattr(self, name).remove()
+                setattr(self, name, None)
+        gui = self.ctx.gui
+        ess = run.arrays["ess"].astype(np.float64)
+        x = np.arange(run.n_frames, dtype=np.float64)
+        marked = np.where(degenerate_frames(ess, run.n_particles), ess, np.nan)
+        self._ess_data = (x, ess, marked)
+        with self._hist_folder:
+            self.hist = gui.add_uplot(
+                data=weight_histogram(run.arrays["particles_weight"][0]),
+                series=({"label": "log10(P·w)"},
+                        {"label": "particles", "stroke": "#2860c0", "width": 1.5,
+                         "fill": "rgba(40, 96, 192, 0.3)"}),
+                title="weight histogram (0 = uniform 1/P)", aspect=2.0,
+                legend={"show": False}, scales=NUMERIC_X)
+        with self._ess_folder:
+            self.ess_plot = gui.add_uplot(
+                data=(x, ess, marked, cursor(ess, 0)),
+                series=({"label": "frame"},
+                        {"label": "ESS", "stroke": "#2860c0", "width": 1.5},
+                        {"label": f"< {run.n_particles // 2}", "stroke": "#c03030",
+                         "width": 0, "points": {"show": True, "size": 6, "fill": "#c03030"}},
+                        CURSOR_SERIES),
+                title=f"ESS of {run.n_particles} (resampled every frame)", aspect=2.0,
+                legend={"show": True},
+                scales={**NUMERIC_X, "y": {"auto": False, "range": [0, run.n_particles]}})
+
+    # -- step-through -----------------------------------------------------------------------
+
+    def _setup_live(self, run: RunData) -> None:
+        """Training frames of the run's model for the initial pose; truth when the capture
+        has it, else a training frame."""
+        self._training = self.stepper.training_poses(run)
+        n = 0 if self._training is None else len(self._training[0])
+        self.live_frame.max = max(n - 1, 1)
+        self.live_frame.value = 0
+        if run.truth is None and n:
+            self.live_init.value = "training frame"
+        self._live_init_changed()
+
+    def _live_init_changed(self) -> None:
+        self.live_frame.visible = self.live_init.value == "training frame"
+
+    def live(self, client, action: str) -> dict | None:
+        """``start`` a live filter (from the chosen initial pose), run the next ``stage`` or
+        finish the ``frame``; shows what ran."""
+        scene = self.ctx.scene
+        run = scene.run
+        if run is None:
+            return None
+        self.playback.pause()
+        slider = self.playback.slider
+        # the time cursor goes to the frame the live filter works on (before it draws)
+        if action == "start":
+            slider.value = 0
+        elif self.stepper.filter is not None and not self.stepper.filter.done:
+            slider.value = min(self.stepper.filter.frame, run.n_frames - 1)
+        try:
+            if action == "start":
+                choice = self.live_init.value
+                if choice == "truth at frame 0":
+                    info = self.stepper.start(run)
+                elif choice == "training frame":
+                    info = self.stepper.start(run, training_frame=int(self.live_frame.value))
+                else:
+                    picked = scene.picked
+                    if picked is None or picked.pose is None:
+                        raise InputError("pick a latent point first (click a latent island)")
+                    info = self.stepper.start(run, pose=picked.pose)
+            elif action == "stage":
+                info = self.stepper.next_stage()
+            else:
+                info = self.stepper.finish_frame()
+        except (InputError, ImportError) as exc:
+            self.live_status.content = f"**cannot step**: {exc}"
+            return None
+        self.live_next.disabled = False
+        self.live_frame_btn.disabled = False
+        self.live_status.content = (f"**live frame** {info['frame']}  \n**stage** "
+                                    f"{info['stage']} ({info['ms']:.1f} ms)  \n"
+                                    f"**started from** {info['start']}  \n"
+                                    f"**ESS** {info['ess']:.1f}  \n"
+                                    f"**speed scale** {info['speed']:.2f} ± "
+                                    f"{info['speed_spread']:.2f}")
+        return info

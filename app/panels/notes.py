@@ -1,0 +1,68 @@
+"""The Notes tab: annotations of the run (add at the cursor, a range, previous/next), drawn as
+marks under the frame slider."""
+
+from __future__ import annotations
+
+from app.panels import Context
+from app.panels.playback import PlaybackPanel
+from app.runs import RunData
+from app.store import AnnotationError
+
+
+class NotesPanel:
+    """Annotations of the selected run."""
+
+    def __init__(self, ctx: Context, playback: PlaybackPanel):
+        self.ctx = ctx
+        self.playback = playback
+        gui = ctx.gui
+        self.label = gui.add_text("Label", "tracking lost")
+        self.note = gui.add_text("Note", "")
+        self.end = gui.add_number("Range end (frame, -1 = none)", -1, min=-1, step=1)
+        self.add = gui.add_button("Add at cursor")
+        self.prev = gui.add_button("◀ previous annotation")
+        self.next = gui.add_button("next annotation ▶")
+        self.list = gui.add_markdown("")
+        self.add.on_click(lambda event: self.add_annotation(event.client))
+        self.prev.on_click(lambda _: self.goto_annotation(-1))
+        self.next.on_click(lambda _: self.goto_annotation(1))
+
+    def set_run(self, run: RunData) -> None:
+        self.refresh()
+
+    def refresh(self) -> None:
+        run = self.ctx.scene.run
+        if run is None:
+            return
+        items = self.ctx.store.list(run.id)
+        self.playback.slider.marks = tuple((a.frame, a.label) for a in items) or None
+        lines = [f"- frame {a.frame}" + (f"–{a.frame_end}" if a.frame_end is not None else "")
+                 + f": **{a.label}** {a.note}" for a in items]
+        self.list.content = "\n".join(lines) or "no annotations yet"
+
+    def add_annotation(self, client) -> None:
+        run = self.ctx.scene.run
+        if run is None:
+            return
+        end = int(self.end.value)
+        fields = {"run": run.id, "frame": self.playback.frame, "label": self.label.value,
+                  "note": self.note.value}
+        if end >= 0:
+            fields["frame_end"] = min(end, run.n_frames - 1)
+        try:
+            self.ctx.store.add(fields)
+        except AnnotationError as exc:
+            if client is not None:
+                client.add_notification("Annotation not added", str(exc), color="red")
+            return
+        self.refresh()
+
+    def goto_annotation(self, direction: int) -> None:
+        run = self.ctx.scene.run
+        if run is None:
+            return
+        frames = sorted({a.frame for a in self.ctx.store.list(run.id)})
+        t = self.playback.frame
+        options = [f for f in frames if (f > t if direction > 0 else f < t)]
+        if options:
+            self.playback.slider.value = options[0] if direction > 0 else options[-1]
