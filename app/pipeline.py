@@ -44,8 +44,8 @@ def train(data_dir: Path, mocap: list[str], out: str, method: str = "graph",
           frames: str | None = None, fps: float = 60.0,
           progress: Callable[[int, int], None] | None = None) -> Path:
     """Train a GPDM graph (or one GPDM) on mocap sequences and save the model file."""
+    from gpdmgraph.graph import learn_model
     from gpdmgraph.graph.io import save_model
-    from gpdmgraph.graph.model import learn_model
 
     motions = [_motion(data_dir, m, fps, frames) for m in mocap]
     model = learn_model(motions, method, callback=progress)

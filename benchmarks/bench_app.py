@@ -24,8 +24,8 @@ from app.runs import Registry
 from app.scene import SceneView
 from app.store import AnnotationStore
 from gpdmgraph import datasets
+from gpdmgraph.graph import learn_graph
 from gpdmgraph.graph.io import save_model
-from gpdmgraph.graph.model import learn_graph
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 

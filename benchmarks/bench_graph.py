@@ -14,7 +14,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from gpdmgraph import datasets
-from gpdmgraph.graph.model import SwitchingGPDM, learn_graph, learn_single
+from gpdmgraph.graph import SwitchingGPDM, learn_graph, learn_single
 from gpdmgraph.motion.features import FeatureSpec
 
 PARTICLES = 1000

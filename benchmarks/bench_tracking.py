@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph import datasets
+from gpdmgraph.experiments.tracking import train_model
 from gpdmgraph.track.capture import render_motion
-from gpdmgraph.track.experiment import train_model
 from gpdmgraph.track.filter import STAGES, FilterSettings, ParticleFilter
 from gpdmgraph.vision.bundle import CaptureBundle
 

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph import datasets
+from gpdmgraph.experiments.tracking import train_model
 from gpdmgraph.graph.io import save_model
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import evaluate_run
-from gpdmgraph.track.experiment import train_model
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import track_bundle
 

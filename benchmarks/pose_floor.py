@@ -17,7 +17,7 @@ import sys
 import numpy as np
 
 from gpdmgraph import datasets
-from gpdmgraph.graph.model import learn_model
+from gpdmgraph.graph import learn_model
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.distance import joint_weights, quat_distance
 from gpdmgraph.vision.body import ANKLES

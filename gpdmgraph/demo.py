@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph import datasets
+from gpdmgraph.graph import learn_model
 from gpdmgraph.graph.io import load_model, save_model
-from gpdmgraph.graph.model import learn_model
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.filter import FilterSettings

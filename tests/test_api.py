@@ -19,8 +19,8 @@ from app.jobs import JobManager
 from app.runs import Registry
 from app.store import AnnotationStore
 from gpdmgraph import datasets
+from gpdmgraph.graph import learn_graph
 from gpdmgraph.graph.io import save_model
-from gpdmgraph.graph.model import learn_graph
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.track.filter import STAGES

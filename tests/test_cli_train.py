@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gpdmgraph.cli import main
+from gpdmgraph.graph import GPDMGraph, SingleGPDM
 from gpdmgraph.graph.io import load_model
-from gpdmgraph.graph.model import GPDMGraph, SingleGPDM
 
 
 def _run(capsys, argv) -> dict:
@@ -85,9 +85,9 @@ def test_experiment_has_a_reconstruction_subcommand():
 
 def test_experiment_reconstruction_writes_table_and_pictures(monkeypatch, capsys, tmp_path,
                                                              walk60, walk60_b):
+    from gpdmgraph.experiments import reconstruction
     from gpdmgraph.gp import GPDM
-    from gpdmgraph.graph import reconstruction
-    from gpdmgraph.graph.model import learn_graph, learn_single
+    from gpdmgraph.graph import learn_graph, learn_single
     from gpdmgraph.graph.segment import SegmentSettings
     from gpdmgraph.motion.features import FeatureSpec
 

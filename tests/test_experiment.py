@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from gpdmgraph.track.experiment import Cell, collect, run_cells, table
+from gpdmgraph.experiments.tracking import Cell, collect, run_cells, table
 
 
 @pytest.fixture(scope="module")

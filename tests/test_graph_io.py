@@ -9,8 +9,8 @@ import pytest
 
 from gpdmgraph.errors import ModelFileError
 from gpdmgraph.gp import GPDM
+from gpdmgraph.graph import GPDMGraph, SingleGPDM, learn_graph, learn_single
 from gpdmgraph.graph.io import load_model, model_arrays, save_model
-from gpdmgraph.graph.model import GPDMGraph, SingleGPDM, learn_graph, learn_single
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 

@@ -9,8 +9,7 @@ import pytest
 
 from gpdmgraph.errors import InputError
 from gpdmgraph.gp import GPDM
-from gpdmgraph.graph.dynamics import DynamicsModel
-from gpdmgraph.graph.model import (
+from gpdmgraph.graph import (
     GPDMGraph,
     SingleGPDM,
     SwitchingGPDM,
@@ -18,6 +17,7 @@ from gpdmgraph.graph.model import (
     learn_graph,
     learn_single,
 )
+from gpdmgraph.graph.dynamics import DynamicsModel
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.distance import pose_distance
 from gpdmgraph.motion.features import FeatureSpec
@@ -227,7 +227,7 @@ def test_graph_reconstructs_better_than_one_gpdm(graph, single):
 
 def test_learn_model_refuses_an_unknown_method_or_no_motions(walk60):
     from gpdmgraph.errors import InputError
-    from gpdmgraph.graph.model import learn_model
+    from gpdmgraph.graph import learn_model
 
     with pytest.raises(InputError, match="unknown training method 'switching'"):
         learn_model([walk60], "switching")

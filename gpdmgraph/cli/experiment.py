@@ -12,7 +12,8 @@ import sys
 from collections.abc import Callable
 
 from gpdmgraph.cli.output import add_json_flag
-from gpdmgraph.graph.reconstruction import PROTOCOLS, run_experiment
+from gpdmgraph.experiments import tracking
+from gpdmgraph.experiments.reconstruction import PROTOCOLS, run_experiment
 
 
 def add_reconstruction(subparsers: argparse._SubParsersAction) -> None:
@@ -43,8 +44,6 @@ def run_reconstruction(args: argparse.Namespace) -> dict:
 
 
 def add_tracking(subparsers: argparse._SubParsersAction) -> None:
-    from gpdmgraph.track import experiment
-
     parser = subparsers.add_parser(
         "tracking", help="graph vs GPDM vs switching GPDM: tracking error (Table 3, Figs. 6, 7)",
         description="For each protocol x method x seed: render the test capture, train the "
@@ -53,9 +52,42 @@ def add_tracking(subparsers: argparse._SubParsersAction) -> None:
                     "cell in DIR/cells is not recomputed. Writes DIR/table.md beside the "
                     "paper's Table 3, DIR/tracking_errors.png (Fig. 6) and "
                     "DIR/tracking_transitions.png (Fig. 7).")
-    experiment.add_arguments(parser)
+    add_tracking_arguments(parser)
     add_json_flag(parser)
-    parser.set_defaults(func=experiment.command)
+    parser.set_defaults(func=run_tracking)
+
+
+def add_tracking_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``gpdmgraph experiment tracking`` (run by gpdmgraph.experiments.tracking)."""
+    parser.add_argument("--seeds", type=int, default=3, help="seeds per cell (default 3)")
+    parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
+    parser.add_argument("--protocols", nargs="+", choices=tracking.PROTOCOLS,
+                        default=list(tracking.PROTOCOLS))
+    parser.add_argument("--methods", nargs="+", choices=tracking.METHODS,
+                        default=list(tracking.METHODS))
+    parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
+                        help="results folder; finished cells there are not recomputed")
+    parser.add_argument("--workers", type=int, help="parallel processes (default: CPU count)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the cells on this Dask distributed scheduler instead")
+
+
+def run_tracking(args: argparse.Namespace) -> dict:
+    """Run ``gpdmgraph experiment tracking`` and return its result (one row per protocol and
+    method, the Markdown table and the figure paths)."""
+    from gpdmgraph.cli.output import progress_callback
+
+    todo = tracking.cells(args.protocols, args.methods, args.seeds)
+    update, close = progress_callback(len(todo), "cells")
+    finished = []
+    try:
+        tracking.run_cells(todo, args.out, args.particles, args.workers, args.scheduler,
+                  on_done=lambda r: (finished.append(r), update(len(finished))))
+    finally:
+        close()
+    result = tracking.report(args.out)
+    print(result["table"], file=sys.stderr)
+    return result
 
 
 EXPERIMENTS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (add_reconstruction,

@@ -6,8 +6,8 @@ import argparse
 
 from gpdmgraph.cli.output import add_json_flag
 from gpdmgraph.cli.train import summary
+from gpdmgraph.graph import GPDMGraph
 from gpdmgraph.graph.io import load_model
-from gpdmgraph.graph.model import GPDMGraph
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -22,9 +22,9 @@ from gpdmgraph.cli.common import add_mocap_options, load_mocap
 from gpdmgraph.cli.output import add_json_flag, progress_callback
 from gpdmgraph.errors import InputError
 from gpdmgraph.gp import GPDM
+from gpdmgraph.graph import GPDMGraph, Model, learn_graph, learn_single
 from gpdmgraph.graph.candidates import CandidateSettings
 from gpdmgraph.graph.io import SUFFIX, save_model
-from gpdmgraph.graph.model import GPDMGraph, Model, learn_graph, learn_single
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 

@@ -21,8 +21,10 @@ from gpdmgraph.atomic import write_npz
 from gpdmgraph.errors import ModelFileError
 from gpdmgraph.gp import GPDM
 from gpdmgraph.gp.io import header_array, parse_header, read_npz
-from gpdmgraph.graph.model import Candidates, GPDMGraph, Model, SingleGPDM, TransitionSettings
+from gpdmgraph.graph.baselines import Model, SingleGPDM
+from gpdmgraph.graph.gpdm_graph import GPDMGraph
 from gpdmgraph.graph.segment import Segment
+from gpdmgraph.graph.spaces import Candidates, TransitionSettings
 from gpdmgraph.motion.features import FeatureSpec
 
 FORMAT = "gpdmgraph-model"

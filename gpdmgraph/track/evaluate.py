@@ -6,12 +6,14 @@ truth; the error of a run is the mean over its frames (ARCHITECTURE section 3).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gpdmgraph.errors import RunFileError
-from gpdmgraph.track.run import TrackingRun
+
+if TYPE_CHECKING:  # run.py imports this module: the run type is only named here
+    from gpdmgraph.track.run import TrackingRun
 
 
 def marker_errors(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:

@@ -38,15 +38,14 @@ from gpdmgraph.track.resample import (
     normalise_log_weights,
     systematic_resample,
 )
+from gpdmgraph.track.run import TrackingRun
+from gpdmgraph.track.stages import STAGES
 from gpdmgraph.vision.body import ANKLES, BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle, Truth
 from gpdmgraph.vision.calibrate import calibrate_body
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.likelihood import LikelihoodSettings, log_likelihood
 from gpdmgraph.vision.observe import Observation, ObserveSettings
-
-STAGES = ("likelihood", "resampling", "inter_transition", "intra_transition", "mapping")
-"""The five steps of a frame, in order."""
 
 
 @dataclass(frozen=True)
@@ -362,8 +361,6 @@ class ParticleFilter:
         ``header`` (method, seed, bundle, model_path, frame_numbers) goes into the run file.
         ``progress(n_done)`` is called after each frame.
         """
-        from gpdmgraph.track.run import TrackingRun
-
         if self._state is None:
             self.init()
         truth = self.observations.truth if isinstance(self.observations, CaptureBundle) else None

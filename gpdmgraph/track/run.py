@@ -6,7 +6,8 @@ seed, bundle, model, frames, particles, spaces, latent_dim) and per-frame arrays
 int16, latent z float16, weight float32), the jumps between spaces (T, K, K), ESS, the seconds of
 each of the five stages, frame numbers, and where truth exists the true markers and the error.
 The ``.json`` is a readable summary. No pickle: plain arrays, ``allow_pickle=False``. 600 frames
-x 1000 particles x d = 3 take about 10 MB.
+x 1000 particles x d = 3 take about 10 MB. Run files and error metrics (``evaluate``) are a leaf
+of the package: numpy only, no filter, vision or model imports.
 
 Paths travel with the file: on disk, ``bundle`` and ``model`` are relative to the run file's
 folder (POSIX separators; ``header["paths"] == "run-file"`` says so), so a data folder can be
@@ -29,7 +30,8 @@ import numpy as np
 
 from gpdmgraph.atomic import write_npz, write_text
 from gpdmgraph.errors import RunFileError
-from gpdmgraph.track.filter import STAGES
+from gpdmgraph.track.evaluate import marker_errors
+from gpdmgraph.track.stages import STAGES
 
 FORMAT = "gpdmgraph-run"
 VERSION = 1
@@ -86,8 +88,6 @@ class TrackingRun:
                               else np.asarray(frame_numbers)[:n]).astype(np.int32),
         }
         if truth_markers is not None:
-            from gpdmgraph.track.evaluate import marker_errors
-
             truth = np.asarray(truth_markers, dtype=np.float32)[:n]
             arrays["truth_markers"] = truth
             arrays["error_mm"] = marker_errors(arrays["estimate_markers"], truth)

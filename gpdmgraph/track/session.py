@@ -71,7 +71,7 @@ def make_dynamics(model_path: str | Path | None, method: str, bundle: CaptureBun
         return TruthReplay(spec, poses)
     if model_path is None:
         raise InputError(f"method {method!r} needs --model")
-    from gpdmgraph.graph.model import dynamics_for
+    from gpdmgraph.graph import dynamics_for
 
     return dynamics_for(_load(model_path), method)
 

@@ -58,7 +58,7 @@ def cells(protocols: Sequence[str] = PROTOCOLS, methods: Sequence[str] = METHODS
 
 def train_model(protocol: str, method: str, seed: int = 0):
     """The model a method tracks with, trained from scratch on the protocol's training data."""
-    from gpdmgraph.graph.model import learn_model
+    from gpdmgraph.graph import learn_model
     from gpdmgraph.graph.segment import SegmentSettings
 
     return learn_model(datasets.protocol(protocol).training_motions(),
@@ -257,36 +257,3 @@ def report(out_dir: str | Path) -> dict[str, Any]:
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     write_text(path, json.dumps(data, indent=2) + "\n")
-
-
-def add_arguments(parser: Any) -> None:
-    """The options of ``gpdmgraph experiment tracking`` (hooked in by ``gpdmgraph.cli``)."""
-    parser.add_argument("--seeds", type=int, default=3, help="seeds per cell (default 3)")
-    parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
-    parser.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS))
-    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
-    parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
-                        help="results folder; finished cells there are not recomputed")
-    parser.add_argument("--workers", type=int, help="parallel processes (default: CPU count)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run the cells on this Dask distributed scheduler instead")
-
-
-def command(args: Any) -> dict[str, Any]:
-    """Run ``gpdmgraph experiment tracking`` and return its result (one row per protocol and
-    method, the Markdown table and the figure paths)."""
-    import sys
-
-    from gpdmgraph.cli.output import progress_callback
-
-    todo = cells(args.protocols, args.methods, args.seeds)
-    update, close = progress_callback(len(todo), "cells")
-    finished = []
-    try:
-        run_cells(todo, args.out, args.particles, args.workers, args.scheduler,
-                  on_done=lambda r: (finished.append(r), update(len(finished))))
-    finally:
-        close()
-    result = report(args.out)
-    print(result["table"], file=sys.stderr)
-    return result

@@ -17,7 +17,7 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
-from gpdmgraph.graph.model import GPDMGraph, SingleGPDM, learn_graph, learn_single
+from gpdmgraph.graph import GPDMGraph, SingleGPDM, learn_graph, learn_single
 from gpdmgraph.graph.segment import PAPER_THRESHOLD, SegmentSettings
 from gpdmgraph.motion.distance import pose_distance
 from gpdmgraph.motion.features import FeatureSpec

@@ -1,0 +1,192 @@
+"""The latent spaces every dynamics model shares: K GPDMs with their training frames.
+
+A particle is a space index k and a latent point z in that space. :class:`LatentSpaces` holds
+the GPDMs, their training frames (poses, latent points, joint quaternions for Eq. 8), and does
+what the GPDM graph and both baselines do alike: seeding (``gpdmgraph.graph.seeding``),
+intra-transition (each GPDM's dynamics plus noise of its predictive variance) and decoding (the
+mean latent-to-pose mapping), all vectorised over particles; every random draw comes from the
+generator passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gpdmgraph.errors import FitError
+from gpdmgraph.gp import GPDM
+from gpdmgraph.graph import seeding
+from gpdmgraph.graph.segment import Segment
+from gpdmgraph.motion.distance import joint_weights, paired_distance, quat_distance
+from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.motion.skeleton import marker_error
+
+
+@dataclass(frozen=True)
+class TransitionSettings:
+    """How particles move within and between spaces; saved with the model.
+
+    Distances are Eq. 8 values (see ``gpdmgraph.motion.distance``). On walking, a candidate's
+    pose is 0.005-0.05 from the same gait phase in other cycles and 0.7-1.0 from the opposite
+    phase; a pose mid-way between two candidates is about 0.15-0.3 from the nearest one.
+    """
+
+    jump_threshold: float = 0.1
+    """A particle is near a candidate (or a segment end) when its pose is closer than this."""
+
+    jump_scale: float = 0.03
+    """tau of Eq. 7: the jump probability to an exit at distance d is rate * exp(-d / tau)."""
+
+    jump_rate: float = 0.3
+    """Jump probability to a candidate whose pose equals the particle's."""
+
+    link_rate: float = 0.9
+    """Probability at distance 0 of continuing from a segment's last frame into the next segment
+    (a segment's own dynamics have nowhere to go after its last frame)."""
+
+    landing_noise: float = 0.05
+    """Std of the noise added to a landing latent point, as a fraction of the destination
+    space's latent spread (the std of its training latent points)."""
+
+    dynamics_noise: float = 3.0
+    """Intra-transition noise variance as a multiple of the GPDM's predictive variance."""
+
+    init_noise: float = 0.05
+    """Std of the initial particles around their seeds, as a fraction of the latent spread."""
+
+    switch_probability: float = 0.1
+    """Per-frame switching probability of the switching baseline."""
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """The inter-transition candidates b_i (I of them)."""
+
+    poses: np.ndarray
+    """(I, D) pose vector of each candidate (its training frame's pose)."""
+    space: np.ndarray
+    """(I,) int, the latent space (segment) each candidate lies in."""
+    frame: np.ndarray
+    """(I,) int, the candidate's frame in its training sequence (0-based)."""
+    latent: np.ndarray
+    """(I, d) its latent point in its space."""
+
+    def __len__(self) -> int:
+        return len(self.space)
+
+
+
+
+@dataclass(eq=False)
+class LatentSpaces:
+    """K GPDMs with their training frames: what every model shares."""
+
+    spec: FeatureSpec
+    gpdms: list[GPDM]
+    segments: list[Segment]
+    segment_space: np.ndarray
+    settings: TransitionSettings = field(default_factory=TransitionSettings)
+
+    def __post_init__(self) -> None:
+        if not self.gpdms:
+            raise FitError("a model needs at least one GPDM")
+        self.segment_space = np.asarray(self.segment_space, dtype=np.int64)
+        self._weights = joint_weights(self.spec)
+        self._space_of = np.concatenate(
+            [np.full(len(g.Z_), k) for k, g in enumerate(self.gpdms)]).astype(np.int64)
+        self._Z = np.vstack([g.Z_ for g in self.gpdms])
+        self._quats = self.spec.joint_quaternions(np.vstack([g.Y_ for g in self.gpdms]))
+        first = np.zeros(len(self._Z), dtype=bool)
+        last = np.zeros(len(self._Z), dtype=bool)
+        offset = 0
+        for g in self.gpdms:
+            for n in g.sequence_lengths_:
+                first[offset], last[offset + n - 1] = True, True
+                offset += n
+        self._seq_first, self._seq_last = first, last
+        self._spread = np.array([float(np.std(g.Z_)) for g in self.gpdms])
+
+    @property
+    def n_spaces(self) -> int:
+        return len(self.gpdms)
+
+    @property
+    def latent_dim(self) -> int:
+        return int(self.gpdms[0].latent_dim)
+
+    @property
+    def frames_per_space(self) -> list[int]:
+        return [len(g.Z_) for g in self.gpdms]
+
+    def training_poses(self) -> np.ndarray:
+        """(N, D) every training frame, in training order."""
+        return np.vstack([g.Y_ for g in self.gpdms])
+
+    def reconstruction(self) -> np.ndarray:
+        """(N, D) the mean-prediction reconstruction (Eq. 10) of every training frame."""
+        return np.vstack([g.reconstruct() for g in self.gpdms])
+
+    def reconstruction_errors(self) -> np.ndarray:
+        """(N,) Eq. 9 per training frame: pose distance to the reconstruction."""
+        return paired_distance(self.spec, self.training_poses(), self.reconstruction())
+
+    def reconstruction_error_mm(self) -> np.ndarray:
+        """(N,) mean 15-marker error (mm) of the reconstruction, both bodies at one root."""
+        Y, R = self.training_poses(), self.reconstruction()
+        ground, heading = np.zeros((len(Y), 2)), np.zeros(len(Y))
+        return marker_error(self.spec.markers(R, ground, heading),
+                            self.spec.markers(Y, ground, heading))
+
+    def _distances(self, quats: np.ndarray, pose_quats: np.ndarray) -> np.ndarray:
+        return quat_distance(pose_quats, quats, self._weights)
+
+    def seed_weights(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eqs. 11-13: seed frames (indices into the training frames) and their p(c); see
+        :func:`gpdmgraph.graph.seeding.seed_weights`."""
+        q0 = self.spec.joint_quaternions(np.asarray(pose, dtype=float).reshape(1, -1))
+        dist = self._distances(self._quats, q0)[0]
+        return seeding.seed_weights(dist, self._seq_first, self._seq_last)
+
+    def initial_particles(
+        self, pose: np.ndarray, n: int, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Eqs. 11-14: P^c = p(c) * n particles around each seed's latent point (largest
+        remainder rounding), Gaussian with std ``init_noise`` times the space's latent spread."""
+        seeds, p = self.seed_weights(pose)
+        idx = np.repeat(seeds, seeding.largest_remainder(p, int(n)))
+        space = self._space_of[idx]
+        noise = self.settings.init_noise * self._spread[space][:, None]
+        z = self._Z[idx] + noise * rng.standard_normal((len(idx), self.latent_dim))
+        return space, z
+
+    def intra_transition(
+        self, space: np.ndarray, z: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Each space's dynamics mean plus Gaussian noise of its predictive variance (scaled)."""
+        space = np.asarray(space)
+        out = np.empty_like(np.asarray(z, dtype=float))
+        noise = rng.standard_normal(out.shape)
+        for k, g in enumerate(self.gpdms):
+            m = space == k
+            if not np.any(m):
+                continue
+            mean, var = g.predict_next(z[m])
+            out[m] = mean + np.sqrt(self.settings.dynamics_noise * var)[:, None] * noise[m]
+        return out
+
+    def decode(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The mean pose (P, D) of each particle's latent point in its space."""
+        space = np.asarray(space)
+        out = np.empty((len(space), self.spec.dim))
+        for k, g in enumerate(self.gpdms):
+            m = space == k
+            if np.any(m):
+                out[m] = g.pose_mean(z[m])
+        return out
+
+    def _land(self, space: np.ndarray, z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Landing points z (n, d) plus landing noise scaled by each destination's spread."""
+        noise = self.settings.landing_noise * self._spread[space][:, None]
+        return z + noise * rng.standard_normal(z.shape)
+
