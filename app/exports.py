@@ -1,13 +1,22 @@
-"""Exports for coaches: the overlay video (cylinders drawn over the video) and the markers CSV."""
+"""Exports for coaches: the overlay video (cylinders drawn over the video) and the markers CSV.
+
+The overlay is H.264 in MP4 (yuv420p, ``+faststart``), which every browser plays. It is written
+with PyAV (FFmpeg's libx264): the OpenCV wheel writes only MPEG-4 Part 2 (``mp4v``, which
+Chromium refuses: "no supported source") or VP8/VP9 WebM, and its VP9 took 37 s for 150 frames
+at 640 x 480 where libx264 ``veryfast`` takes 2.5 s (measured on this 2-core machine).
+"""
 
 from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from fractions import Fraction
 from pathlib import Path
 
-import cv2
+import av
+import numpy as np
 
 from app.colors import TRACKED_RGB, TRUTH_RGB
 from app.geometry import draw_bodies
@@ -41,14 +50,14 @@ def markers_csv(run: RunData) -> str:
 
 
 def overlay_path(data_dir: Path, run_id: str) -> Path:
-    """Where a run's overlay MP4 is written (the export job) and served from (the API)."""
+    """Where a run's overlay MP4 (H.264) is written (the export job) and served from (the API)."""
     return Path(data_dir) / "exports" / f"{run_id}.overlay.mp4"
 
 
 def overlay_video(run: RunData, video: VideoFrames, out_path: Path, truth: bool = True,
                   progress: Callable[[int], None] | None = None) -> Path:
     """Write the video with the tracked body (orange) and, when asked and present, the truth
-    (green) drawn over every frame, as MP4 (written to a temporary file, then moved)."""
+    (green) drawn over every frame, as H.264 MP4 (written to a temporary file, then moved)."""
     reference = run.truth if run.truth is not None else run.arrays["estimate_markers"]
     body = BodyModel.from_markers(reference)
     out_path = Path(out_path)
@@ -61,20 +70,40 @@ def _write_overlay(tmp: Path, out_path: Path, video: VideoFrames, run: RunData, 
                    truth: bool, progress: Callable[[int], None] | None) -> None:
     """Draw every frame into the MP4 at ``tmp`` (``out_path`` names it in errors)."""
     camera = video.bundle.camera
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), camera.fps,
-                             (camera.width, camera.height))
-    try:
-        if not writer.isOpened():
-            raise BundleError("OpenCV cannot write MP4 video", out_path)
-        frames = min(run.n_frames, video.n_frames)
+    frames = min(run.n_frames, video.n_frames)
+    with h264_writer(tmp, out_path, camera.fps, camera.width, camera.height) as write:
         for t in range(frames):
             image = video.image(t)[:, :, ::-1]
             bodies = []
             if truth and run.truth is not None:
                 bodies.append((run.truth[t], TRUTH_RGB[::-1], 0.35))
             bodies.append((run.arrays["estimate_markers"][t], TRACKED_RGB[::-1], 0.45))
-            writer.write(draw_bodies(image, camera, body, bodies))
+            write(draw_bodies(image, camera, body, bodies))
             if progress is not None:
                 progress(t + 1)
+
+
+@contextmanager
+def h264_writer(path: Path, name: Path, fps: float, width: int, height: int,
+                crf: int = 20) -> Iterator[Callable[[np.ndarray], None]]:
+    """``write(bgr_image)`` appends a frame to an H.264 MP4 at ``path`` (``name`` is the file
+    errors mention). yuv420p needs even sizes, so an odd last row or column is dropped."""
+    even_w, even_h = width - width % 2, height - height % 2
+    try:
+        container = av.open(str(path), "w", format="mp4", options={"movflags": "+faststart"})
+        stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
+    except (av.FFmpegError, ValueError) as exc:
+        raise BundleError(f"cannot write H.264 MP4 video ({exc})", name) from None
+    stream.width, stream.height, stream.pix_fmt = even_w, even_h, "yuv420p"
+    stream.options = {"preset": "veryfast", "crf": str(crf)}
+
+    def write(image: np.ndarray) -> None:
+        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image[:even_h, :even_w]),
+                                           format="bgr24")
+        container.mux(stream.encode(frame))
+
+    try:
+        yield write
+        container.mux(stream.encode(None))
     finally:
-        writer.release()
+        container.close()

@@ -96,8 +96,12 @@ def make_demo(data_dir: Path, report: Report, particles: int = 1000) -> str:
     return run.as_posix()
 
 
-def job_kinds(data_dir: Path, registry: Registry | None = None) -> dict[str, JobFn]:
-    """The job kinds the API offers, bound to the data folder (and its run registry)."""
+def job_kinds(data_dir: Path, registry: Registry | None = None,
+              api_url: str = "") -> dict[str, JobFn]:
+    """The job kinds the API offers, bound to the data folder (and its run registry).
+
+    ``api_url`` is the REST server's address (``http://127.0.0.1:8000/``): results carry
+    absolute links to it, so a link shown in the 3D scene (another port) still downloads."""
     registry = registry if registry is not None else Registry(data_dir)
 
     def render_job(params: dict, report: Report) -> dict:
@@ -130,7 +134,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None) -> dict[str, Job
 
     def overlay_job(params: dict, report: Report) -> dict:
         """{run: run id, truth?: true}: the video with the tracked body (and the truth) drawn
-        over it, as MP4 under exports/."""
+        over it, as H.264 MP4 under exports/."""
         run_id = str(params["run"])
         try:
             run = registry.run(run_id)
@@ -145,8 +149,9 @@ def job_kinds(data_dir: Path, registry: Registry | None = None) -> dict[str, Job
         overlay_video(run, video, out, truth=bool(params.get("truth", True)),
                       progress=lambda done: report(done / frames,
                                                    f"drawing frame {done}/{frames}"))
+        download = f"/api/runs/{run_id}/export/overlay.mp4"
         return {"run": run_id, "file": out.relative_to(data_dir).as_posix(),
-                "download": f"/api/runs/{run_id}/export/overlay.mp4"}
+                "download": download, "url": api_url.rstrip("/") + download}
 
     return {"render": _checked(render_job), "train": _checked(train_job),
             "track": _checked(track_job), "demo": demo_job, "overlay": _checked(overlay_job)}

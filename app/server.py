@@ -55,7 +55,7 @@ class AppServer:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.registry = Registry(self.data_dir, self.runs)
         self.store = AnnotationStore(self.data_dir / "annotations.sqlite")
-        self.jobs = JobManager(job_kinds(self.data_dir, self.registry))
+        self.jobs = JobManager(job_kinds(self.data_dir, self.registry, api_url=self.url))
         self.viser: viser.ViserServer | None = None
         self.sessions: dict[int, Session] = {}
         self._sessions_lock = threading.Lock()

@@ -9,6 +9,7 @@ import json
 import shutil
 from pathlib import Path
 
+import av
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
@@ -268,9 +269,14 @@ def test_overlay_export_runs_as_a_job_with_progress(client: TestClient, data_dir
     assert state["state"] == "done", state["error"]
     assert state["progress"] == 1.0 and state["message"] == f"drawing frame {FRAMES}/{FRAMES}"
     assert state["result"]["download"] == f"/api/runs/{RUN_ID}/export/overlay.mp4"
+    assert state["result"]["url"] == state["result"]["download"]  # no REST address in tests
     video = client.get(state["result"]["download"])
     assert video.status_code == 200 and video.headers["content-type"] == "video/mp4"
     assert len(video.content) > 10_000
+    with av.open(io.BytesIO(video.content)) as container:
+        stream = container.streams.video[0]
+        assert stream.codec_context.name == "h264" and stream.format.name == "yuv420p"
+        assert sum(1 for _ in container.decode(stream)) == FRAMES
     assert client.post("/api/runs/nope/export/overlay").status_code == 404
 
 

@@ -110,7 +110,6 @@ class CoachPanel:
         self.export.disabled = False
         self.export_bar.visible = False
         if job.state == "done":
-            self.export_status.content = (f"[download the overlay MP4](/api/runs/{run_id}/export/"
-                                          f"overlay.mp4) (from the REST server)")
+            self.export_status.content = f"[download the overlay MP4]({job.result['url']})"
         else:
             self.export_status.content = f"**export {job.state}**: {job.error}"

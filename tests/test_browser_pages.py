@@ -1,0 +1,92 @@
+"""The REST server's pages in headless Chromium (Debian's, driven by Playwright) on the demo's
+data folder: the exported overlay video plays (its time advances, its frames have pixels) and
+every download link goes to the REST port."""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import pytest
+
+from app.server import AppServer
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run",
+        "--autoplay-policy=no-user-gesture-required"]
+
+pytestmark = pytest.mark.browser
+
+# Plays a video URL in a <video> element for about a second; returns how far its time went and
+# the spread of one decoded frame's pixels (drawn into a canvas), or the media error.
+PLAY_JS = """async (src) => {
+  const video = document.createElement("video");
+  video.muted = true; video.src = src; document.body.append(video);
+  try { await video.play(); } catch (e) { return {error: String(e), code: video.error?.code}; }
+  const start = video.currentTime;
+  await new Promise((resolve) => setTimeout(resolve, 1000));
+  video.pause();
+  const canvas = document.createElement("canvas");
+  canvas.width = video.videoWidth; canvas.height = video.videoHeight;
+  const context = canvas.getContext("2d");
+  context.drawImage(video, 0, 0);
+  const data = context.getImageData(0, 0, canvas.width, canvas.height).data;
+  let sum = 0, sq = 0, n = 0;
+  for (let i = 0; i < data.length; i += 4) { const v = data[i + 1]; sum += v; sq += v * v; n++; }
+  const mean = sum / n;
+  return {advanced: video.currentTime - start, width: video.videoWidth,
+          height: video.videoHeight, std: Math.sqrt(sq / n - mean * mean)};
+}"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server(demo_data):
+    app = AppServer(demo_data.data_dir, port=_free_port(), viser_port=_free_port()).start()
+    yield app
+    app.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: run ./scripts/test as root (it installs Debian's "
+                    "chromium) or apt-get install chromium")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        launched = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield launched
+        launched.close()
+
+
+def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data) -> None:
+    page = browser.new_page(viewport={"width": 1200, "height": 800})
+    page.goto(server.url)
+    row = page.locator("#runs tr", has_text=demo_data.run_id)
+    row.get_by_role("button", name="overlay MP4").click()
+    link = row.get_by_role("link", name="download overlay MP4")
+    link.wait_for(timeout=60_000)
+    href = link.evaluate("a => a.href")
+    rest = urlsplit(server.url)
+    assert urlsplit(href).netloc == rest.netloc, f"{href} is not on the REST port"
+    played = page.evaluate(PLAY_JS, href)
+    assert "error" not in played, played
+    assert played["advanced"] > 0.3, played
+    camera = json.loads((demo_data.data_dir / "demo/walking-test/camera.json").read_text())
+    assert (played["width"], played["height"]) == (camera["width"], camera["height"])
+    assert played["std"] > 10.0, f"the overlay frame is blank: {played}"
+    job = [j for j in server.jobs.list() if j.kind == "overlay"][0]
+    assert job.result["url"] == server.url.rstrip("/") + job.result["download"]
+    for anchor in page.locator("a[href]").all():
+        target = urlsplit(anchor.evaluate("a => a.href"))
+        assert target.netloc in (rest.netloc, urlsplit(server.scene_url).netloc)
+    page.close()
