@@ -19,7 +19,7 @@ from threadpoolctl import threadpool_limits
 
 from gpdmgraph.atomic import write_npz
 from gpdmgraph.errors import FitError, ModelFileError
-from gpdmgraph.gp import io, kernels, objective
+from gpdmgraph.gp import io, kernels, linalg, objective
 
 FORMAT = "gpdmgraph.gpdm"
 FORMAT_VERSION = 1
@@ -143,12 +143,14 @@ class GPDM:
         theta = np.concatenate([X.ravel(), log_beta, log_alpha])
         total_iter = 0
         best: dict = {}
+        buffers = linalg.Buffers()
 
         def fun(th: np.ndarray) -> tuple[float, np.ndarray]:
             Xc = th[:nx].reshape(n, d)
             lb, la = th[nx:nx + 2], th[nx + 2:]
             try:
-                f, gX, gb, ga = objective.negative_log_posterior(Xc, Ys * w, lb, la, pairs, lam)
+                f, gX, gb, ga = objective.negative_log_posterior(Xc, Ys * w, lb, la, pairs, lam,
+                                                                 buffers)
             except np.linalg.LinAlgError as exc:
                 raise _Breakdown(str(exc)) from exc
             g = np.concatenate([gX.ravel(), gb, ga])

@@ -9,18 +9,30 @@
 
 (The paper's Eqs. 5 and 6 print these with the names swapped; this module follows Wang.)
 
-Every function works on many points at once. ``*_grad`` functions take ``G = dL/dK`` for a
-symmetric training covariance and return ``dL/dX`` and ``dL/dlog_theta`` by the chain rule, the
-form an objective needs. The white term belongs to the training covariance only (``X2 is None``);
-cross-covariances with test points have none.
+Every function works on many points at once. ``*_grad`` functions take a square ``G`` and return
+the gradients ``dL/dX`` and ``dL/dlog_theta`` of ``L = sum(G * K(X, X))`` by the chain rule, the
+form an objective needs. G need not be symmetric: K is, so only ``(G + G^T) / 2`` matters, and the
+objective passes ``2 tril(G) - diag(G)`` for its symmetric dL/dK, the one triangle LAPACK gives.
+The white term belongs to the training covariance only (``X2 is None``); cross-covariances with
+test points have none. ``*_parts`` build a training covariance together with the pieces its
+gradient reuses (X X^T, the exponential), so nothing is computed twice; ``buffers`` lets a loop
+of same-sized evaluations reuse its N x N arrays instead of allocating them every call.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+from gpdmgraph.gp.linalg import Buffers
 
 JITTER = 1e-8
 """Added to every training covariance's diagonal, on top of the learned noise."""
+
+EXP_FLOOR = -700.0
+"""Exponents are clipped here before ``exp``: exp(-700) = 1e-304 is zero for every use, and
+exponents below -708 underflow into subnormals, where ``np.exp`` runs 15-100x slower."""
 
 
 def sq_dists(A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
@@ -59,16 +71,50 @@ def _cross_rbf(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear:
     return K
 
 
+class Parts(NamedTuple):
+    """What a training covariance's gradient reuses from building it."""
+
+    P: np.ndarray
+    """X X^T (N,N)."""
+    x2: np.ndarray
+    """Squared norms of X's rows (N,), so |x_i - x_j|^2 = x2_i + x2_j - 2 P_ij."""
+    E: np.ndarray
+    """The RBF part: exp(-gamma/2 |x_i - x_j|^2), times the signal variance a1 (dynamics)."""
+
+
+def _rbf_parts(X: np.ndarray, gamma: float, scale: float, buffers: Buffers) -> Parts:
+    """X X^T, row norms and scale * exp(-gamma/2 |x_i - x_j|^2), in ``buffers``' arrays."""
+    n = len(X)
+    P = np.matmul(X, X.T, out=buffers.get("P", (n, n)))
+    x2 = P.diagonal().copy()
+    E = np.multiply(P, gamma, out=buffers.get("E", (n, n)))
+    half = (0.5 * gamma) * x2
+    E -= half[:, None]
+    E -= half[None, :]
+    np.clip(E, EXP_FLOOR, 0.0, out=E)
+    np.exp(E, out=E)
+    if scale != 1.0:
+        E *= scale
+    return Parts(P, x2, E)
+
+
 def rbf_white(X: np.ndarray, log_beta: np.ndarray, X2: np.ndarray | None = None) -> np.ndarray:
     """Mapping kernel: training covariance K(X, X) (with noise) or cross-covariance K(X, X2)."""
-    gamma = np.exp(log_beta[0])
     if X2 is not None:
-        return _cross_rbf(X, X2, gamma, 1.0, 0.0)
-    K = sq_dists(X)
-    K *= -0.5 * gamma
-    np.exp(K, out=K)
-    K[np.diag_indices_from(K)] += np.exp(-log_beta[1]) + JITTER
-    return K
+        return _cross_rbf(X, X2, np.exp(log_beta[0]), 1.0, 0.0)
+    return rbf_white_parts(X, log_beta)[0]
+
+
+def rbf_white_parts(
+    X: np.ndarray, log_beta: np.ndarray, buffers: Buffers | None = None
+) -> tuple[np.ndarray, Parts]:
+    """Mapping training covariance K (noise included) and the :class:`Parts` of its gradient."""
+    buffers = buffers or Buffers()
+    parts = _rbf_parts(X, np.exp(log_beta[0]), 1.0, buffers)
+    K = buffers.get("K", parts.E.shape)
+    np.copyto(K, parts.E)
+    K.flat[::len(K) + 1] += np.exp(-log_beta[1]) + JITTER
+    return K, parts
 
 
 def rbf_white_diag(n: int, log_beta: np.ndarray) -> np.ndarray:
@@ -76,18 +122,39 @@ def rbf_white_diag(n: int, log_beta: np.ndarray) -> np.ndarray:
     return np.full(n, 1.0 + np.exp(-log_beta[1]))
 
 
+def _rbf_grad(X: np.ndarray, M: np.ndarray, gamma: float, parts: Parts) -> tuple[np.ndarray,
+                                                                                  float]:
+    """dL/dX and dL/dlog gamma of L = sum(G * E), E = exp(-gamma/2 R(X)), given M = G * E.
+
+    Any square G: row and column sums both enter. sum(M * R) comes from the Gram matrix,
+    sum_ij M_ij (x2_i + x2_j - 2 P_ij), so no distance matrix is kept.
+    """
+    rows = M.sum(axis=1)
+    rows += M.sum(axis=0)
+    dX = M @ X
+    dX += M.T @ X
+    dX -= rows[:, None] * X
+    dX *= gamma
+    sum_mr = float(rows @ parts.x2) - 2.0 * np.vdot(M, parts.P)
+    return dX, -0.5 * gamma * sum_mr
+
+
 def rbf_white_grad(
-    X: np.ndarray, log_beta: np.ndarray, G: np.ndarray, K: np.ndarray | None = None
+    X: np.ndarray,
+    log_beta: np.ndarray,
+    G: np.ndarray,
+    parts: Parts | None = None,
+    buffers: Buffers | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """dL/dX (N,d) and dL/dlog_beta (2,) from G = dL/dK(X, X); K may be passed to save work."""
-    gamma = np.exp(log_beta[0])
-    if K is None:
-        K = rbf_white(X, log_beta)
-    Kr = K.copy()
-    Kr[np.diag_indices_from(Kr)] = 1.0
-    M = G * Kr
-    dX = -2.0 * gamma * (M.sum(axis=1)[:, None] * X - M @ X)
-    d_log_gamma = -0.5 * gamma * np.sum(M * sq_dists(X))
+    """dL/dX (N,d) and dL/dlog_beta (2,) of L = sum(G * K(X, X)), G any square matrix.
+
+    ``parts`` from :func:`rbf_white_parts` saves rebuilding them.
+    """
+    buffers = buffers or Buffers()
+    if parts is None:
+        parts = rbf_white_parts(X, log_beta, buffers)[1]
+    M = np.multiply(G, parts.E, out=buffers.get("M", parts.E.shape))
+    dX, d_log_gamma = _rbf_grad(X, M, np.exp(log_beta[0]), parts)
     d_log_prec = -np.exp(-log_beta[1]) * np.trace(G)
     return dX, np.array([d_log_gamma, d_log_prec])
 
@@ -96,16 +163,23 @@ def rbf_linear_white(
     X: np.ndarray, log_alpha: np.ndarray, X2: np.ndarray | None = None
 ) -> np.ndarray:
     """Dynamics kernel: training covariance K(X, X) (with noise) or cross-covariance K(X, X2)."""
-    a1, a2, a3, _ = np.exp(log_alpha)
     if X2 is not None:
+        a1, a2, a3, _ = np.exp(log_alpha)
         return _cross_rbf(X, X2, a2, a1, a3)
-    K = sq_dists(X)
-    K *= -0.5 * a2
-    np.exp(K, out=K)
-    K *= a1
-    K += a3 * (X @ X.T)
-    K[np.diag_indices_from(K)] += np.exp(-log_alpha[3]) + JITTER
-    return K
+    return rbf_linear_white_parts(X, log_alpha)[0]
+
+
+def rbf_linear_white_parts(
+    X: np.ndarray, log_alpha: np.ndarray, buffers: Buffers | None = None
+) -> tuple[np.ndarray, Parts]:
+    """Dynamics training covariance K (noise included) and the :class:`Parts` of its gradient."""
+    buffers = buffers or Buffers()
+    a1, a2, a3, a4 = np.exp(log_alpha)
+    parts = _rbf_parts(X, a2, a1, buffers)
+    K = np.multiply(parts.P, a3, out=buffers.get("K", parts.P.shape))
+    K += parts.E
+    K.flat[::len(K) + 1] += 1.0 / a4 + JITTER
+    return K, parts
 
 
 def rbf_linear_white_diag(Z: np.ndarray, log_alpha: np.ndarray) -> np.ndarray:
@@ -115,20 +189,24 @@ def rbf_linear_white_diag(Z: np.ndarray, log_alpha: np.ndarray) -> np.ndarray:
 
 
 def rbf_linear_white_grad(
-    X: np.ndarray, log_alpha: np.ndarray, G: np.ndarray
+    X: np.ndarray,
+    log_alpha: np.ndarray,
+    G: np.ndarray,
+    parts: Parts | None = None,
+    buffers: Buffers | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """dL/dX (N,d) and dL/dlog_alpha (4,) from G = dL/dK(X, X)."""
+    """dL/dX (N,d) and dL/dlog_alpha (4,) of L = sum(G * K(X, X)), G any square matrix.
+
+    ``parts`` from :func:`rbf_linear_white_parts` saves rebuilding them.
+    """
+    buffers = buffers or Buffers()
     a1, a2, a3, a4 = np.exp(log_alpha)
-    R = sq_dists(X)
-    E = np.exp(-0.5 * a2 * R)
-    M = G * E
-    M *= a1
+    if parts is None:
+        parts = rbf_linear_white_parts(X, log_alpha, buffers)[1]
+    M = np.multiply(G, parts.E, out=buffers.get("M", parts.E.shape))
     GX = G @ X
-    dX = -2.0 * a2 * (M.sum(axis=1)[:, None] * X - M @ X) + 2.0 * a3 * GX
-    grads = np.array([
-        np.sum(M),
-        -0.5 * a2 * np.sum(M * R),
-        a3 * np.sum(GX * X),
-        -np.trace(G) / a4,
-    ])
+    GX += G.T @ X
+    dX, d_log_a2 = _rbf_grad(X, M, a2, parts)
+    dX += a3 * GX
+    grads = np.array([np.sum(M), d_log_a2, 0.5 * a3 * np.vdot(GX, X), -np.trace(G) / a4])
     return dX, grads

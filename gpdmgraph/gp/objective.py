@@ -13,16 +13,20 @@ first points of the sequences (their Gaussian prior); the ``log`` terms are the 
 lambda is 1, or D/d for the balanced GPDM (Urtasun et al. 2006). Normalising constants (2 pi)
 are included so the value is a true negative log density up to the hyperparameter priors.
 
-Everything goes through Cholesky factors. The gradient of a log-determinant needs K^-1 itself;
-it comes from the Cholesky factor (LAPACK potri), never from a general inverse.
+One evaluation costs, per covariance K: one Cholesky factorisation (the log-determinant) and
+K^-1 formed from that factor (``gp.linalg``; the log-determinant's gradient needs every entry of
+it, so the solve K^-1 Y is one symmetric product with it rather than two triangular solves).
+Symmetric matrices are computed and kept as one triangle: ``dL/dK`` reaches the kernels as
+``2 triu(G) - diag(G)``, whose sum against the symmetric K is G's, and the kernels reuse the
+distances and exponentials they built K from. No (N x N x d) temporaries.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import cho_solve, cholesky, lapack
+from scipy.linalg import blas, cho_solve, cholesky
 
-from gpdmgraph.gp import kernels
+from gpdmgraph.gp import kernels, linalg
 
 LOG_2PI = float(np.log(2.0 * np.pi))
 KAPPA = 1e3
@@ -30,39 +34,40 @@ KAPPA = 1e3
 
 
 def _cho_inverse(L: np.ndarray) -> np.ndarray:
-    """K^-1 from K's lower Cholesky factor L (LAPACK potri), full symmetric matrix."""
-    inv, info = lapack.dpotri(L, lower=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"potri failed (info={info})")
-    inv = np.tril(inv)
-    inv += inv.T
-    inv[np.diag_indices_from(inv)] *= 0.5
-    return inv
+    """K^-1 from K's lower Cholesky factor L, as a full symmetric (C-ordered) matrix."""
+    return linalg.symmetric_from_lower(linalg.inverse_from_cholesky(np.asfortranarray(L)))
 
 
-def gaussian_term(K: np.ndarray, Y: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """-log N(Y | 0, K) for the D columns of Y (N,D), its gradient dL/dK (N,N), and K^-1 Y."""
+def gaussian_term(
+    K: np.ndarray, Y: np.ndarray, buffers: linalg.Buffers | None = None
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """-log N(Y | 0, K) for the D columns of Y (N,D), H = 2 triu(G) - diag(G) for G = dL/dK
+    (so that sum(H * dK) = sum(G * dK) for symmetric dK), and K^-1 Y. K is overwritten.
+    """
     n, dim = Y.shape
-    L = cholesky(K, lower=True, check_finite=False)
-    A = cho_solve((L, True), Y, check_finite=False)
-    logdet = 2.0 * np.sum(np.log(np.diag(L)))
-    value = 0.5 * dim * logdet + 0.5 * np.sum(A * Y) + 0.5 * n * dim * LOG_2PI
-    G = _cho_inverse(L)
-    G *= 0.5 * dim
-    G -= 0.5 * (A @ A.T)
-    return float(value), G, A
+    L = linalg.cholesky_inplace(K)
+    logdet = 2.0 * np.sum(np.log(np.diagonal(L)))
+    inv = linalg.inverse_from_cholesky(L, buffers)  # lower triangle, Fortran order
+    At = None if buffers is None else buffers.get("A", (dim, n), order="F")
+    A = blas.dsymm(1.0, inv, Y.T, side=1, lower=1, c=At, overwrite_c=1).T  # (Y^T K^-1)^T
+    value = 0.5 * dim * logdet + 0.5 * np.vdot(A, Y) + 0.5 * n * dim * LOG_2PI
+    # G = dim/2 K^-1 - 1/2 A A^T; in the triangle form H its off-diagonal entries double.
+    inv = blas.dsyrk(-1.0, A.T, beta=float(dim), c=inv, trans=1, lower=1, overwrite_c=1)
+    H = inv.T  # C-ordered upper triangle
+    H.flat[::n + 1] *= 0.5
+    return float(value), H, A
 
 
 def mapping_term(
-    X: np.ndarray, Yw: np.ndarray, log_beta: np.ndarray
+    X: np.ndarray, Yw: np.ndarray, log_beta: np.ndarray, buffers: linalg.Buffers | None = None
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """-log p(Y | X, beta, W) without the W terms, for W-scaled poses Yw = Y W.
 
     Returns the value, dL/dX (N,d) and dL/dlog_beta (2,).
     """
-    K = kernels.rbf_white(X, log_beta)
-    value, G, _ = gaussian_term(K, Yw)
-    dX, dlog = kernels.rbf_white_grad(X, log_beta, G, K)
+    K, parts = kernels.rbf_white_parts(X, log_beta, buffers)
+    value, H, _ = gaussian_term(K, Yw, buffers)
+    dX, dlog = kernels.rbf_white_grad(X, log_beta, H, parts, buffers)
     return value, dX, dlog
 
 
@@ -77,6 +82,7 @@ def dynamics_term(
     idx_out: np.ndarray,
     first: np.ndarray,
     log_alpha: np.ndarray,
+    buffers: linalg.Buffers | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """-log p(X | alpha): the dynamics pairs (idx_in -> idx_out) and the first-point prior.
 
@@ -85,9 +91,9 @@ def dynamics_term(
     dX = np.zeros_like(X)
     Xin = X[idx_in]
     Xout = X[idx_out]
-    K = kernels.rbf_linear_white(Xin, log_alpha)
-    value, G, A = gaussian_term(K, Xout)
-    dXin, dlog = kernels.rbf_linear_white_grad(Xin, log_alpha, G)
+    K, parts = kernels.rbf_linear_white_parts(Xin, log_alpha, buffers)
+    value, H, A = gaussian_term(K, Xout, buffers)
+    dXin, dlog = kernels.rbf_linear_white_grad(Xin, log_alpha, H, parts, buffers)
     dX[idx_out] += A
     dX[idx_in] += dXin
     X1 = X[first]
@@ -112,14 +118,17 @@ def negative_log_posterior(
     log_alpha: np.ndarray,
     pairs: tuple[np.ndarray, np.ndarray, np.ndarray],
     lam: float = 1.0,
+    buffers: linalg.Buffers | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """The objective for fixed W (W-scaled poses Yw) and its gradients.
 
     ``pairs = (idx_in, idx_out, first)`` index the dynamics pairs and the sequences' first
     points. Returns the value (without the constant W terms), dL/dX, dL/dlog_beta and
-    dL/dlog_alpha; the 1/theta priors add ``sum(log theta)``.
+    dL/dlog_alpha; the 1/theta priors add ``sum(log theta)``. An optimiser passes one
+    ``buffers`` to every call, so the N x N work arrays are allocated once.
     """
-    fy, gXy, gb = mapping_term(X, Yw, log_beta)
-    fx, gXx, ga = dynamics_term(X, *pairs, log_alpha)
+    buffers = buffers or linalg.Buffers()
+    fy, gXy, gb = mapping_term(X, Yw, log_beta, buffers.child("mapping"))
+    fx, gXx, ga = dynamics_term(X, *pairs, log_alpha, buffers.child("dynamics"))
     value = fy + lam * fx + float(np.sum(log_beta) + np.sum(log_alpha))
     return value, gXy + lam * gXx, gb + 1.0, lam * ga + 1.0
