@@ -93,3 +93,21 @@ def test_markers_fast_path_matches_full_forward_kinematics(walk60, rng):
     heading = rng.uniform(-np.pi, np.pi, 50)
     full = spec.joint_positions(X, ground, heading)[:, marker_indices(spec.skeleton)]
     assert np.allclose(spec.markers(X, ground, heading), full, atol=1e-9)
+
+
+def test_compiled_positions_of_any_joints_match_full_forward_kinematics(walk60, rng):
+    # the kernel's walk (only the ancestors of the wanted joints) against the numpy forward
+    # kinematics of every joint, with rotations near zero (the series branch) and large ones
+    from gpdmgraph.motion import landmark_indices
+
+    spec = FeatureSpec.fit([walk60])
+    X = spec.encode(walk60)[rng.integers(0, walk60.n_frames, 300)]
+    X[:100] += rng.normal(0, 0.5, (100, X.shape[1]))
+    X[100:110, :-6] = 1e-9 * rng.normal(size=(10, X.shape[1] - 6))
+    ground, heading = rng.normal(0, 500, (300, 2)), rng.uniform(-np.pi, np.pi, 300)
+    joints = landmark_indices(spec.skeleton)[::-1]
+    full = spec.joint_positions(X, ground, heading)
+    np.testing.assert_allclose(spec.selected_positions(X, ground, heading, joints),
+                               full[:, joints], rtol=0, atol=1e-9)
+    one = spec.selected_positions(X[3], ground[3], heading[3], joints)   # one pose, unbatched
+    np.testing.assert_allclose(one[0], full[3, joints], rtol=0, atol=1e-9)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from vision_fixtures import walk_body, walk_bundle
 
 from gpdmgraph.motion.rotations import turn_limbs
@@ -99,3 +100,37 @@ def test_batch_equals_one_by_one_and_stays_finite():
         assert value.shape == (70,) and (value >= -1e-6).all() and (value <= 1 + 1e-6).all()
     assert terms["uncovered"][6] == 1.0 and terms["outside"][6] > 0.99
 
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in cast")  # the reference
+def test_compiled_costs_equal_the_numpy_reference():
+    # the kernel scores pose by pose what the numpy reference computes over all poses at once,
+    # in the same float32 operations: the sample points, pixel reads and occlusions agree, the
+    # sums differ in order only
+    from dataclasses import replace
+
+    from reference_likelihood import reference_terms
+
+    from gpdmgraph.vision.likelihood import LikelihoodSettings
+    from gpdmgraph.vision.observe import Observation
+
+    bundle = CaptureBundle.open(walk_bundle())
+    body, camera = walk_body(), bundle.camera
+    rng = np.random.default_rng(4)
+    other = replace(LikelihoodSettings(), edge_samples=5, fill_along=4, fill_across=2,
+                    coverage_margin_px=3.5, ground_cap_px=11.0)
+    blank = Observation.from_maps(np.zeros((480, 640), bool), np.zeros((480, 640), np.float32))
+    for frame, settings in ((10, LikelihoodSettings()), (75, other), (140, LikelihoodSettings())):
+        obs = bundle.observation(frame)
+        poses = bundle.truth.markers[frame][None] + rng.normal(0, 50, (400, 15, 3))
+        poses[0] = bundle.truth.markers[frame]
+        poses[5] = camera.center            # collapsed onto the camera
+        poses[6] += 1e5                      # far out of view
+        poses[7] -= np.array([0.0, 0.0, 4e4])  # behind the camera
+        for observation in (obs, blank):
+            fast = likelihood_terms(poses, observation, camera, body, settings)
+            slow = reference_terms(poses, observation, camera, body, settings)
+            for name in slow:
+                assert fast[name].dtype == np.float32 and fast[name].shape == (400,)
+                np.testing.assert_allclose(fast[name], slow[name], rtol=0, atol=2e-6,
+                                           err_msg=f"{name}, frame {frame}")

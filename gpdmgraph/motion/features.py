@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from gpdmgraph.motion.rotations import (
     rotvec_to_quat,
 )
 from gpdmgraph.motion.skeleton import Skeleton, forward_kinematics_matrices, marker_indices
+
+if TYPE_CHECKING:
+    from gpdmgraph.motion.fk_kernel import KinematicPlan
 
 ROOT_TERMS = ("root_height", "root_pitch", "root_roll", "root_forward_velocity",
               "root_sideways_velocity", "root_heading_rate")
@@ -196,30 +200,46 @@ class FeatureSpec:
 
     def selected_positions(self, X: np.ndarray, ground: np.ndarray, heading: np.ndarray,
                            joints: np.ndarray) -> np.ndarray:
-        """(P, len(joints), 3) positions (mm) of some joints, computing only their ancestors."""
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        n = X.shape[0]
-        ground = np.asarray(ground, dtype=float).reshape(-1, 2)
+        """(P, len(joints), 3) positions (mm) of some joints, computing only their ancestors
+        (compiled, pose by pose: :mod:`gpdmgraph.motion.fk_kernel`, imported here so that
+        numba loads only where poses are decoded to positions)."""
+        from gpdmgraph.motion.fk_kernel import planned_positions
+
+        X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+        n = len(X)
+        ground = np.ascontiguousarray(np.broadcast_to(
+            np.asarray(ground, dtype=np.float64).reshape(-1, 2), (n, 2)))
+        heading = np.ascontiguousarray(np.broadcast_to(
+            np.asarray(heading, dtype=np.float64).reshape(-1), (n,)))
+        plan = self._plan(tuple(int(j) for j in np.asarray(joints).reshape(-1)))
+        return planned_positions(X, ground, heading, plan.parent, plan.offsets, plan.rotation,
+                                 plan.columns, plan.fill, plan.axes, plan.wanted)
+
+    def _plan(self, joints: tuple[int, ...]) -> KinematicPlan:
+        """The walk to some joints (made once per joint set, kept on the spec)."""
+        from gpdmgraph.motion.fk_kernel import KinematicPlan
+
+        plans = self.__dict__.setdefault("_plans", {})
+        if joints in plans:
+            return plans[joints]
         parents = self.skeleton.parents
-        needed = _with_ancestors(parents, joints)
-        rotating = np.array([j for j in needed if j > 0 and np.any(parents[needed] == j)])
-        rotvecs = np.empty((n, len(rotating), 3))
-        index = self._rotvec_columns[rotating - 1]
-        known = index >= 0
-        rotvecs[:] = self.fill[rotating - 1]
-        rotvecs[..., known] = X[:, index[known]]
-        # axes @ R(r) @ axes.T == R(axes @ r): rotate the rotation vectors into the rest frame.
-        axes = self.skeleton.axes[rotating]
-        rel = rotvec_to_matrix(np.einsum("jab,pjb->pja", axes, rotvecs))
-        slot = {int(j): i for i, j in enumerate(rotating)}
-        world = {0: root_rotation(np.asarray(heading, dtype=float), X[:, -5], X[:, -4])}
-        position = {0: np.stack([ground[:, 0], X[:, -6], ground[:, 1]], axis=1)}
-        for j in needed[1:]:
-            p = int(parents[j])
-            position[j] = position[p] + world[p] @ self.skeleton.offsets[j]
-            if j in slot:
-                world[j] = world[p] @ rel[:, slot[j]]
-        return np.stack([position[int(j)] for j in joints], axis=1)
+        needed = _with_ancestors(parents, np.array(joints))
+        slot = {j: i for i, j in enumerate(needed)}
+        rotating = [j for j in needed if j > 0 and np.any(parents[needed] == j)]
+        rotation = np.full(len(needed), -1, dtype=np.int64)
+        for r, j in enumerate(rotating):
+            rotation[slot[j]] = r
+        rotating = np.array(rotating, dtype=np.int64)
+        plan = KinematicPlan(
+            parent=np.array([slot.get(int(parents[j]), -1) for j in needed], dtype=np.int64),
+            offsets=np.ascontiguousarray(self.skeleton.offsets[needed], dtype=np.float64),
+            rotation=rotation,
+            columns=np.ascontiguousarray(self._rotvec_columns[rotating - 1], dtype=np.int64),
+            fill=np.ascontiguousarray(self.fill[rotating - 1], dtype=np.float64),
+            axes=np.ascontiguousarray(self.skeleton.axes[rotating], dtype=np.float64),
+            wanted=np.array([slot[j] for j in joints], dtype=np.int64))
+        plans[joints] = plan
+        return plan
 
     def decode(self, X: np.ndarray, start: RootStart, source: str = "decoded") -> Motion:
         """A :class:`Motion` from pose vectors (T, D) and the global root of the first frame."""

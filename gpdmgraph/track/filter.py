@@ -44,7 +44,7 @@ from gpdmgraph.vision.body import ANKLES, BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle, Truth
 from gpdmgraph.vision.calibrate import calibrate_body
 from gpdmgraph.vision.camera import Camera
-from gpdmgraph.vision.likelihood import LikelihoodSettings, log_likelihood
+from gpdmgraph.vision.likelihood import LikelihoodSettings, log_likelihood, warm_up
 from gpdmgraph.vision.observe import Observation, ObserveSettings
 
 
@@ -220,6 +220,7 @@ class ParticleFilter:
         """
         s = self.settings
         self.settle()
+        warm_up()   # the compiled likelihood loaded before any timed stage (markers below)
         if pose is None:
             pose = self._truth_pose()
         pose = np.asarray(pose, dtype=float).reshape(-1)
