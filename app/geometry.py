@@ -39,19 +39,37 @@ def draw_bodies(image: np.ndarray, camera: Camera, body: BodyModel,
                 scale: float = 1.0) -> np.ndarray:
     """A copy of ``image`` (RGB or BGR as the colours given) with each body's cones painted.
 
-    ``bodies`` is a list of (markers (15, 3) mm, colour, fill opacity); ``scale`` is the image's
-    size relative to the camera's (to draw on a downscaled frame).
+    ``bodies`` is a list of (markers (15, 3) mm, colour, fill opacity[, outline px]): opacity 0
+    draws the outline only; ``scale`` is the image's size relative to the camera's (to draw on
+    a downscaled frame).
     """
     out = image.copy()
     shift = 3
-    for markers, color, alpha in bodies:
+    for markers, color, alpha, *outline in bodies:
         quads = np.round(cone_polygons(body, camera, markers) * scale * (1 << shift)).astype(
             np.int32)
-        layer = out.copy()
-        cv2.fillPoly(layer, list(quads), color, lineType=cv2.LINE_AA, shift=shift)
-        cv2.addWeighted(layer, alpha, out, 1.0 - alpha, 0.0, dst=out)
-        cv2.polylines(out, list(quads), True, color, 1, lineType=cv2.LINE_AA, shift=shift)
+        if alpha > 0:
+            layer = out.copy()
+            cv2.fillPoly(layer, list(quads), color, lineType=cv2.LINE_AA, shift=shift)
+            cv2.addWeighted(layer, alpha, out, 1.0 - alpha, 0.0, dst=out)
+        cv2.polylines(out, list(quads), True, color, outline[0] if outline else 1,
+                      lineType=cv2.LINE_AA, shift=shift)
     return out
+
+
+def fit_to_aspect(image: np.ndarray, aspect: float, fill: int = 24) -> np.ndarray:
+    """``image`` padded (centred, with grey ``fill``) to the width / height ratio ``aspect``,
+    so a viewer that stretches it to a window of that shape does not distort it."""
+    h, w = image.shape[:2]
+    if w / h < aspect:
+        pad = int(round(h * aspect)) - w
+        return cv2.copyMakeBorder(image, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_CONSTANT,
+                                  value=(fill,) * 3)
+    pad = int(round(w / aspect)) - h
+    if pad <= 0:
+        return image
+    return cv2.copyMakeBorder(image, pad // 2, pad - pad // 2, 0, 0, cv2.BORDER_CONSTANT,
+                              value=(fill,) * 3)
 
 
 @dataclass(frozen=True)

@@ -16,14 +16,25 @@ from __future__ import annotations
 
 import viser
 
+from app.colors import (
+    CANDIDATE_RGB,
+    COMPARE_RGB,
+    LIT_RGB,
+    PICKED_RGB,
+    TRACKED_RGB,
+    TRAJECTORY_RGB,
+    TRUTH_RGB,
+    swatch_legend,
+)
 from app.layout import VIEWS
 from app.panels import Context, ExportStarter
 from app.panels.coach import CoachPanel
+from app.panels.compare import ComparePanel
 from app.panels.filter import FilterPanel
 from app.panels.latent import LatentPanel
 from app.panels.notes import NotesPanel
 from app.panels.playback import PlaybackPanel
-from app.runs import Registry
+from app.runs import Registry, RunData
 from app.scene import SceneView
 from app.store import AnnotationStore
 
@@ -44,6 +55,8 @@ class Gui:
         self.run_select = gui.add_dropdown("Run", tuple(run_ids), initial_value=run_ids[0])
         self.view = gui.add_button_group("View", VIEWS, hint="frame the body, the latent "
                                          "islands, or look through the video camera")
+        self.legend = gui.add_html("")
+        self.compare = ComparePanel(self.ctx, self.compare_runs)
         self.playback = PlaybackPanel(self.ctx)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Latent"):
@@ -69,8 +82,22 @@ class Gui:
         self._ready = False  # the scene's first frame comes before this tab's plots exist
         run = self.scene.set_run(run_id)
         self.playback.set_run(run)
+        self.compare.set_run(run)
         for panel in self.panels:
             panel.set_run(run)
+        self.legend.content = scene_legend(run, [])
+        self._ready = True
+        self._frame_changed(self.scene.frame)
+
+    def compare_runs(self, run_ids: list[str]) -> None:
+        """Show these other runs of the capture beside the selected one."""
+        run = self.scene.run
+        if run is None:
+            return
+        self._ready = False
+        compared = self.scene.set_compared(run_ids)
+        self.coach.set_run(run)
+        self.legend.content = scene_legend(run, compared)
         self._ready = True
         self._frame_changed(self.scene.frame)
 
@@ -84,3 +111,17 @@ class Gui:
     def close(self) -> None:
         self.ctx.stop.set()
         self.filter.close()
+
+
+def scene_legend(run: RunData, compared: list[RunData]) -> str:
+    """HTML legend of every colour in the 3D scene (particles: see the Filter tab's scale)."""
+    entries = [("tracked body", TRACKED_RGB, "fill")]
+    if run.truth is not None:
+        entries.append(("ground truth (see-through)", TRUTH_RGB, "fill"))
+    entries += [(f"{other.id}", rgb, "fill")
+                for other, rgb in zip(compared, COMPARE_RGB, strict=False)]
+    entries += [("picked pose", PICKED_RGB, "fill"), ("learned trajectory", TRAJECTORY_RGB,
+                                                      "line"),
+                ("candidate", CANDIDATE_RGB, "fill"), ("jump this frame", LIT_RGB, "line"),
+                ("estimate trail", TRACKED_RGB, "line")]
+    return swatch_legend(entries)

@@ -1,15 +1,12 @@
-"""Data and settings of the app's uPlot plots: the weight histogram of one frame, the ESS over
-time with the frames where the weights had degenerated marked, and the cursor point every
-time plot shows at the current frame."""
+"""Data and settings of the app's uPlot plots: the weight histogram of one frame, the ESS's
+resampling threshold, fixed ranges, and the cursor point every time plot shows at the current
+frame."""
 
 from __future__ import annotations
 
 import numpy as np
 
 HIST_BINS = 24
-PALETTE = ("#e07820", "#2860c0", "#30a050", "#a030a0", "#c03030", "#606060")
-NUMERIC_X = {"x": {"time": False, "auto": True}}
-"""uPlot reads x as unix time unless told otherwise."""
 CURSOR_SERIES = {"label": "cursor", "stroke": "#000000", "width": 0,
                  "points": {"show": True, "size": 9, "fill": "#000000"}}
 
@@ -35,7 +32,33 @@ def weight_histogram(weights: np.ndarray, bins: int = HIST_BINS) -> tuple[np.nda
     return xs, ys
 
 
-def degenerate_frames(ess: np.ndarray, n_particles: int, fraction: float = 0.5) -> np.ndarray:
-    """Boolean (T,) frames whose ESS fell below ``fraction`` of the particles (where an
-    adaptive filter would resample; this filter resamples every frame)."""
-    return np.asarray(ess, dtype=np.float64) < fraction * n_particles
+def fixed_scales(x_range: tuple[float, float], y_range: tuple[float, float]) -> dict:
+    """uPlot scales with fixed ranges (and x as numbers, not unix time). viser's client sends
+    data updates without rescaling, and a plot whose ranges are automatic loses them when it
+    is updated while its tab is hidden: it then draws nothing."""
+    return {"x": {"time": False, "auto": False, "range": [float(x_range[0]), float(x_range[1])]},
+            "y": {"auto": False, "range": [float(y_range[0]), float(y_range[1])]}}
+
+
+def nice_top(values: np.ndarray) -> float:
+    """A little above the largest finite value, rounded up to a tenth of its power of ten,
+    for a plot's fixed y range."""
+    v = np.asarray(values, dtype=np.float64)
+    top = float(np.max(v[np.isfinite(v)])) if np.isfinite(v).any() else 0.0
+    if top <= 0:
+        return 1.0
+    step = 10.0 ** np.floor(np.log10(top)) / 10.0
+    return float(np.ceil(top * 1.05 / step) * step)
+
+
+def time_range(n_frames: int) -> tuple[float, float]:
+    return 0.0, float(max(n_frames - 1, 1))
+
+
+def resampling_rule(settings: dict, n_particles: int) -> tuple[float, str]:
+    """The ESS below which the run's filter resampled, and the rule in words. This filter
+    resamples systematically at every frame (and between annealing layers), which is the
+    threshold ESS < P: every frame is below it."""
+    layers = int(settings.get("annealing_layers", 1) or 1)
+    extra = f", and between its {layers} annealing layers" if layers > 1 else ""
+    return float(n_particles), f"resampled when ESS < {n_particles}: every frame{extra}"

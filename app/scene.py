@@ -28,6 +28,7 @@ import viser.transforms as vtf
 
 from app.colors import (
     CANDIDATE_RGB,
+    COMPARE_RGB,
     LINK_RGB,
     LIT_RGB,
     PICKED_RGB,
@@ -37,7 +38,7 @@ from app.colors import (
     trail_colors,
     weight_colors,
 )
-from app.geometry import Islands, cones_mesh, draw_bodies
+from app.geometry import Islands, cones_mesh, draw_bodies, fit_to_aspect
 from app.layout import (
     MM,
     TRAIL_FRAMES,
@@ -58,6 +59,8 @@ from gpdmgraph.vision.body import BodyModel
 from gpdmgraph.vision.camera import Camera
 
 PREVIEW_WIDTH = 320
+OVERLAY_WIDTH = 640
+"""The 2D overlay's width (px): the coach reads it, so it is drawn larger than the frustum's."""
 LAYERS = ("tracked", "truth", "camera", "latent", "particles", "links", "trail")
 
 
@@ -87,6 +90,14 @@ class SceneView:
         self._latent_static: list = []
         self._listeners: list = []
         self._pick_listeners: list = []
+        self.compared: list[RunData] = []
+        """Other runs of the same capture shown beside this one (bodies, latent islands)."""
+        self._compare_nodes: list[dict] = []
+        self.view_name = "body"
+        self.full_window = False
+        """The coach's full-window video: the camera view with only the bodies over the video."""
+        self._default_fov: float | None = None
+        self._background_on = False
         target.scene.set_up_direction("+y")
 
     def on_frame(self, callback) -> None:
@@ -116,6 +127,8 @@ class SceneView:
                     self.video = None
             self.layout = model_layout(run)
             self.picked = None
+            self.compared = []
+            self._compare_nodes = []
             self._build(run)
             self.frame = -1
             self.show_frame(0)
@@ -127,8 +140,9 @@ class SceneView:
         self._handles.clear()
         self._latent_static.clear()
         mid, extent = ground_extent(run.arrays["estimate_markers"])
-        scene.add_grid("/ground", width=extent, height=extent, plane="xz", cell_size=0.5,
-                       section_size=1.0, position=(mid[0], 0.0, mid[1]))
+        self._handles["ground"] = scene.add_grid(
+            "/ground", width=extent, height=extent, plane="xz", cell_size=0.5,
+            section_size=1.0, position=(mid[0], 0.0, mid[1]))
         faces = cones_mesh(self.body, run.arrays["estimate_markers"][0])[1]
         zero = np.zeros((faces.max() + 1, 3), np.float32)
         h = self._handles
@@ -147,7 +161,8 @@ class SceneView:
                 color=(60, 60, 60), wxyz=vtf.SO3.from_matrix(cam.R.T).wxyz,
                 position=cam.center * MM, image=self._preview(0), format="jpeg")
         body, forward, right = frame_axes(mid, self.camera)
-        self._build_latent(run, body + forward * 1.2 + (0.0, 1.7, 0.0), right)
+        self._latent_anchor, self._latent_row = body + forward * 1.2 + (0.0, 1.7, 0.0), right
+        self._build_latent(run, self._latent_anchor, right)
         self.views = camera_views(self.islands, body, forward, self.camera)
         self.set_view("body")
 
@@ -157,6 +172,9 @@ class SceneView:
         view = self.views.get(name)
         if view is None:
             return None
+        with self.lock:
+            self.view_name = name
+            self._show_video_background(self.frame)
         if not isinstance(self.target, viser.ClientHandle):
             self.target.initial_camera.position = view.position
             self.target.initial_camera.look_at = view.look_at
@@ -168,15 +186,36 @@ class SceneView:
                 self._camera_hooked = True
                 camera.on_update(lambda _: self._apply_pending_view())
             return view
+        self._aim(view)
+        return view
+
+    def _aim(self, view: CameraView) -> None:
+        """Move this tab's camera to a view; the camera view also takes the video camera's
+        field of view (widened when the browser's window is narrower than the video)."""
+        camera = self.target.camera
+        if self._default_fov is None:
+            self._default_fov = float(camera.fov)
         camera.position = view.position
         camera.look_at = view.look_at
-        return view
+        if self.view_name == "camera" and self.camera is not None:
+            camera.fov = self._video_fov(float(camera.aspect))
+        else:
+            camera.fov = self._default_fov
+
+    def _video_fov(self, aspect: float) -> float:
+        """The vertical field of view that shows the video camera's picture, padded to the
+        window's aspect (as :func:`fit_to_aspect` pads the background video)."""
+        cam = self.camera
+        half = np.arctan2(cam.height / 2.0, cam.K[1, 1])
+        video_aspect = cam.width / cam.height
+        if aspect >= video_aspect or aspect <= 0:
+            return float(2.0 * half)
+        return float(2.0 * np.arctan(np.tan(half) * video_aspect / aspect))
 
     def _apply_pending_view(self) -> None:
         view, self._pending_view = self._pending_view, None
         if view is not None:
-            self.target.camera.position = view.position
-            self.target.camera.look_at = view.look_at
+            self._aim(view)
 
     def _build_latent(self, run: RunData, anchor: np.ndarray, row: np.ndarray) -> None:
         """The islands in a row along ``row`` centred on ``anchor`` (behind and above the body
@@ -250,30 +289,145 @@ class SceneView:
             with self.target.atomic():
                 h["tracked"].vertices = cones_mesh(self.body, estimate)[0]
                 h["tracked"].visible = self.visible["tracked"]
+                # over the video the tracked body is an outline, so the truth and the person
+                # in the video show through it
+                h["tracked"].wireframe = self.view_name == "camera"
                 if run.truth is not None:
                     h["truth"].vertices = cones_mesh(self.body, run.truth[t])[0]
                     h["truth"].visible = self.visible["truth"]
-                preview = self._preview(t)
                 if "camera" in h:
-                    h["camera"].image = preview
-                    h["camera"].visible = self.visible["camera"]
-                self.overlay_image = self._overlay(preview, t)
+                    # the frustum's picture, except in the camera view, where the video is the
+                    # background behind the bodies instead of a plane in front of them
+                    in_camera = self.view_name == "camera"
+                    if not in_camera:
+                        h["camera"].image = self._preview(t)
+                    h["camera"].visible = self.visible["camera"] and not in_camera
+                self._show_video_background(t)
+                self.overlay_image = self._overlay(t)
                 self._show_particles(run, t)
                 self._show_trail(t)
+                self._show_compared(t)
             for callback in self._listeners:
                 callback(t)
         self.target.flush()
 
-    def _overlay(self, preview: np.ndarray, t: int) -> np.ndarray:
-        if self.camera is None:
-            return preview
+    def _on(self, layer: str) -> bool:
+        """Whether a layer is drawn: chosen by the user, and not hidden by the full-window
+        video (which shows the bodies over the video only)."""
+        if self.full_window and layer in ("latent", "particles", "links", "trail"):
+            return False
+        if layer in ("particles", "links", "trail"):
+            return self.visible[layer] and self.visible["latent"]
+        return self.visible[layer]
+
+    def _show_video_background(self, t: int) -> None:
+        """In the camera view, the video frame fills the window behind the scene (padded to the
+        window's shape, so it lines up with the bodies seen through the same camera)."""
+        on = self.view_name == "camera" and self.video is not None and self.visible["camera"]
+        if on:
+            aspect = (float(self.target.camera.aspect)
+                      if isinstance(self.target, viser.ClientHandle) else 0.0)
+            image = self.video.image(min(t, self.video.n_frames - 1))
+            if aspect > 0:
+                image = fit_to_aspect(image, aspect)
+            self.target.scene.set_background_image(image, format="jpeg", jpeg_quality=85)
+            self._background_on = True
+        elif self._background_on:
+            self.target.scene.set_background_image(None)
+            self._background_on = False
+
+    def set_full_window(self, on: bool) -> None:
+        """The coach's full-window video: the camera view, with only the bodies over it."""
+        with self.lock:
+            self.full_window = on
+            for node in self._latent_static:
+                node.visible = self._on("latent")
+            if "ground" in self._handles:
+                self._handles["ground"].visible = not on
+        self.set_view("camera" if on else "body")
+        self.show_frame(self.frame)
+
+    def _overlay(self, t: int) -> np.ndarray:
+        """The video frame with the bodies drawn over it: the truth filled, the tracked body
+        and the compared runs' as outlines, so neither hides the other."""
+        if self.video is None or self.camera is None:
+            return self._preview(t)
+        image = self.video.image(min(t, self.video.n_frames - 1))
+        scale = OVERLAY_WIDTH / image.shape[1]
+        image = cv2.resize(image, (OVERLAY_WIDTH, round(image.shape[0] * scale)),
+                           interpolation=cv2.INTER_AREA)
         bodies = []
         if self.run.truth is not None and self.visible["truth"]:
-            bodies.append((self.run.truth[t], TRUTH_RGB, 0.35))
+            bodies.append((self.run.truth[t], TRUTH_RGB, 0.5, 1))
+        for other, rgb in zip(self.compared, COMPARE_RGB, strict=False):
+            bodies.append((other.arrays["estimate_markers"][min(t, other.n_frames - 1)], rgb,
+                           0.0, 2))
         if self.visible["tracked"]:
-            bodies.append((self.run.arrays["estimate_markers"][t], TRACKED_RGB, 0.45))
-        return draw_bodies(preview, self.camera, self.body, bodies,
-                           scale=preview.shape[1] / self.camera.width)
+            bodies.append((self.run.arrays["estimate_markers"][t], TRACKED_RGB, 0.0, 2))
+        return draw_bodies(image, self.camera, self.body, bodies,
+                           scale=image.shape[1] / self.camera.width)
+
+    # -- compared runs ------------------------------------------------------------------------
+
+    def set_compared(self, run_ids: list[str]) -> list[RunData]:
+        """Show other runs (of the same capture) beside this one: each one's tracked body in
+        its own colour (:data:`COMPARE_RGB`) and its particles in a row of islands of its own
+        model above this run's. Returns the runs shown."""
+        with self.lock:
+            scene = self.target.scene
+            for nodes in self._compare_nodes:
+                for node in nodes["static"] + [nodes["body"], nodes["particles"]]:
+                    node.remove()
+            self._compare_nodes = []
+            self.compared = [self.registry.run(rid) for rid in run_ids
+                             if self.run is not None and rid != self.run.id]
+            self.compared = self.compared[:len(COMPARE_RGB)]
+            faces = self._handles["tracked"].faces
+            zero = np.zeros((faces.max() + 1, 3), np.float32)
+            for i, other in enumerate(self.compared):
+                rgb = COMPARE_RGB[i]
+                layout = model_layout(other)
+                anchor = self._latent_anchor + np.array([0.0, 1.25 * (i + 1), 0.0])
+                islands = Islands.fit(layout.trajectories, anchor=tuple(anchor),
+                                      axis=tuple(self._latent_row))
+                static = []
+                for k, traj in enumerate(layout.trajectories):
+                    pts = islands.to_scene(np.full(len(traj), k), traj)
+                    if layout.from_model and len(pts) >= 2:
+                        static.append(scene.add_spline_catmull_rom(
+                            f"/compare/{i}/space{k}/trajectory", pts, color=TRAJECTORY_RGB,
+                            thickness=0.004))
+                    static.append(scene.add_box(
+                        f"/compare/{i}/space{k}/box", color=rgb, dimensions=(0.9,) * 3,
+                        position=tuple(islands.origins[k]), wireframe=True))
+                static.append(scene.add_label(
+                    f"/compare/{i}/label", f"{other.id} ({other.header.get('method')})",
+                    position=tuple(islands.origins[0] + (-0.45, 0.55, 0.0))))
+                p = other.n_particles
+                particles = scene.add_point_cloud(
+                    f"/compare/{i}/particles", np.zeros((p, 3), np.float32),
+                    colors=np.zeros((p, 3), np.uint8), point_size=0.022, point_shape="circle")
+                body = scene.add_mesh_simple(f"/compare/{i}/body", zero, faces, color=rgb,
+                                             opacity=0.85)
+                self._compare_nodes.append({"static": static, "body": body,
+                                            "particles": particles, "islands": islands})
+            compared = list(self.compared)
+        self.show_frame(self.frame)
+        return compared
+
+    def _show_compared(self, t: int) -> None:
+        for other, nodes in zip(self.compared, self._compare_nodes, strict=True):
+            u = min(t, other.n_frames - 1)
+            a = other.arrays
+            nodes["body"].vertices = cones_mesh(self.body, a["estimate_markers"][u])[0]
+            nodes["body"].visible = self.visible["tracked"]
+            nodes["body"].wireframe = self.view_name == "camera"
+            nodes["particles"].points = nodes["islands"].to_scene(a["particles_space"][u],
+                                                                  a["particles_z"][u])
+            nodes["particles"].colors = weight_colors(a["particles_weight"][u])
+            nodes["particles"].visible = self._on("particles")
+            for node in nodes["static"]:
+                node.visible = self._on("latent")
 
     def _show_particles(self, run: RunData, t: int) -> None:
         h = self._handles
@@ -281,12 +435,11 @@ class SceneView:
         space = a["particles_space"][t]
         h["particles"].points = self.islands.to_scene(space, a["particles_z"][t])
         h["particles"].colors = weight_colors(a["particles_weight"][t])
-        h["particles"].visible = self.visible["particles"]
-        latent_on = self.visible["latent"]
-        h["links"].visible = latent_on and self.visible["links"] and bool(self.layout.links)
+        h["particles"].visible = self._on("particles")
+        h["links"].visible = self._on("links") and bool(self.layout.links)
         jumps = a["jumps"][t]
         src, dst = np.nonzero(jumps * (1 - np.eye(len(jumps), dtype=jumps.dtype)))
-        if len(src) and self.visible["links"]:
+        if len(src) and self._on("links"):
             self._replace_lines("lit", self._link_points(list(zip(src.tolist(), dst.tolist(),
                                                                   strict=True))),
                                 LIT_RGB, 0.016)
@@ -309,7 +462,7 @@ class SceneView:
     def _show_trail(self, t: int) -> None:
         trail = self._handles["trail"]
         segments = self.trail_segments(t)
-        on = self.visible["trail"] and self.visible["latent"] and len(segments) > 0
+        on = self._on("trail") and len(segments) > 0
         if on:
             self._replace_lines("trail", segments, trail_colors(len(segments)), 0.012)
         else:
@@ -322,7 +475,7 @@ class SceneView:
         with self.lock:
             self.visible[layer] = on
             for node in self._latent_static:
-                node.visible = self.visible["latent"]
+                node.visible = self._on("latent")
             frame = self.frame
         self.show_frame(frame)
 

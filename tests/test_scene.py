@@ -11,13 +11,14 @@ import pytest
 import viser
 from test_api import RUN_ID, make_small_run
 
+from app import pipeline
 from app.angles import JOINTS, angles_table, joint_angles
 from app.colors import weight_colors
 from app.geometry import Islands, cone_polygons, cones_mesh
 from app.gui import Gui
 from app.layout import TRAIL_FRAMES, best_particles, model_layout
 from app.picking import nearest_to_ray
-from app.plots import degenerate_frames, weight_histogram
+from app.plots import cursor, fixed_scales, nice_top, resampling_rule, weight_histogram
 from app.runs import Registry
 from app.scene import SceneView
 from app.stepper import LiveStepper
@@ -25,11 +26,17 @@ from app.store import AnnotationStore
 from gpdmgraph.track.filter import STAGES
 from gpdmgraph.vision.body import BodyModel
 
+OTHER_FILE = "runs/z-switching.run.npz"
+OTHER_ID = "runs--z-switching"
+
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     data = tmp_path_factory.mktemp("data")
     make_small_run(data)
+    # a second method on the same capture and model, to compare with
+    pipeline.track(data, "bundles/small", "models/small.gpdmgraph.npz", OTHER_FILE, "switching",
+                   particles=100, seed=1)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     view = SceneView(server, Registry(data))
     view.set_run(RUN_ID)
@@ -63,8 +70,14 @@ def test_islands_and_weight_colours() -> None:
     pts = islands.to_scene(np.array([0, 0, 1]), np.array([[0, 0, 0], [2, 1, 0], [6, 5, 5.0]]))
     assert np.ptp(pts[:2, 0]) == pytest.approx(0.8)
     assert pts[2, 0] - pts[0, 0] > 0.8
-    colors = weight_colors(np.array([0.0, 0.5, 1.0]))
-    assert colors[0].tolist() == [40, 30, 110] and colors[2].tolist() == [250, 220, 40]
+    # log10(P w): -inf and -2 are the scale's dark end, +2 (100 x uniform) its yellow end
+    w = np.zeros(1000)
+    w[:3] = (0.0, 1e-5, 0.1)
+    w[3:] = (1.0 - w[:3].sum()) / 997
+    colors = weight_colors(w)
+    assert colors[0].tolist() == colors[1].tolist() == [40, 30, 110]
+    assert colors[2].tolist() == [250, 220, 40]
+    assert 0 < np.abs(colors[3].astype(int) - colors[0]).sum()
 
 
 def test_layout_comes_from_the_model(scene: SceneView) -> None:
@@ -204,14 +217,24 @@ def test_joint_angles_of_a_known_pose() -> None:
     assert "| knee flexion | 90° | 7° | 90° | 7° |" in table
 
 
-def test_weight_histogram_and_degenerate_frames() -> None:
+def test_weight_histogram_and_plot_settings() -> None:
     w = np.array([0.5, 0.25, 0.25, 0.0])
     x, y = weight_histogram(w, bins=4)
     assert x.shape == (10,) and y.shape == (10,)
     assert y.sum() == pytest.approx(2 * len(w))
     assert x[0] == -3.0 and x[-1] == pytest.approx(np.log10(4))
     assert y[1] == 1  # the zero weight lands in the first bin
-    assert degenerate_frames(np.array([10.0, 60.0, 49.9]), 100).tolist() == [True, False, True]
+    threshold, rule = resampling_rule({}, 200)
+    assert threshold == 200 and "every frame" in rule
+    assert "3 annealing layers" in resampling_rule({"annealing_layers": 3}, 200)[1]
+    scales = fixed_scales((0, 29), (0, 120))
+    assert scales["x"] == {"time": False, "auto": False, "range": [0.0, 29.0]}
+    assert scales["y"]["range"] == [0.0, 120.0] and scales["y"]["auto"] is False
+    assert nice_top(np.array([np.nan, 93.0, 12.0])) == pytest.approx(98.0)
+    assert nice_top(np.array([np.nan])) == 1.0
+    c = cursor(np.array([1.0, 2.0, 3.0]), 1)
+    assert np.isnan(c[[0, 2]]).all() and c[1] == 2.0
+    assert np.isnan(cursor(np.array([1.0]), 5)).all()
 
 
 def test_gui_drives_one_scene(scene: SceneView, tmp_path: Path) -> None:
@@ -270,3 +293,49 @@ def test_live_filter_from_a_training_pose_without_truth(scene: SceneView) -> Non
     finally:
         scene.run.arrays["truth_markers"] = saved
         stepper.close()
+
+
+def test_compare_runs_on_one_cursor(scene: SceneView, tmp_path: Path) -> None:
+    gui = Gui(scene.target, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
+    try:
+        gui.select_run(RUN_ID)
+        assert list(gui.compare.boxes) == [OTHER_ID]
+        gui.compare.select([OTHER_ID])
+        other = scene.registry.run(OTHER_ID)
+        assert [r.id for r in scene.compared] == [OTHER_ID]
+        gui.playback.go_to(7)
+        nodes = scene._compare_nodes[0]
+        np.testing.assert_allclose(nodes["body"].vertices,
+                                   cones_mesh(scene.body, other.arrays["estimate_markers"][7])[0])
+        assert nodes["particles"].points.shape == (100, 3)
+        # its islands stand above this run's
+        assert nodes["islands"].origins[:, 1].min() > scene.islands.origins[:, 1].max() + 0.5
+        # both curves, the cursor on this run's, the difference, and the numbers
+        x, mine, theirs, point = gui.coach.plot.data
+        np.testing.assert_allclose(mine, scene.run.error_mm)
+        np.testing.assert_allclose(theirs, other.error_mm)
+        assert point[7] == pytest.approx(scene.run.error_mm[7])
+        diff = gui.coach.diff_plot.data[1]
+        np.testing.assert_allclose(diff, other.error_mm - scene.run.error_mm)
+        delta = other.error_mm[7] - scene.run.error_mm[7]
+        assert f"({delta:+.1f} mm vs this run)" in gui.coach.error_now.content
+        assert OTHER_ID in gui.legend.content and OTHER_ID in gui.coach.legend.content
+        gui.compare.select([])
+        assert scene.compared == [] and gui.coach.diff_plot is None
+    finally:
+        gui.close()
+
+
+def test_camera_view_puts_the_video_behind_the_bodies(scene: SceneView) -> None:
+    scene.set_view("camera")
+    try:
+        scene.show_frame(4)
+        assert scene._background_on and scene._handles["camera"].visible is False
+        assert scene._handles["tracked"].wireframe is True
+        scene.set_full_window(True)
+        assert scene._handles["particles"].visible is False
+        assert scene._handles["ground"].visible is False
+    finally:
+        scene.set_full_window(False)
+    assert scene.view_name == "body" and not scene._background_on
+    assert scene._handles["camera"].visible is True and scene._handles["particles"].visible

@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.colors import TRACKED_RGB, TRAIL_LIGHT_RGB, trail_colors, weight_colors
-from app.geometry import Islands
+from app.colors import (
+    TRACKED_RGB,
+    TRAIL_LIGHT_RGB,
+    scale_colors,
+    swatch_legend,
+    trail_colors,
+    weight_colors,
+    weight_scale_legend,
+)
+from app.geometry import Islands, fit_to_aspect
 from app.layout import (
     camera_views,
     frame_axes,
@@ -123,11 +131,32 @@ def test_picked_pose_stands_a_metre_to_the_cameras_right() -> None:
 
 
 def test_colour_scales() -> None:
-    colors = weight_colors(np.array([0.0, 0.5, 1.0]))
-    assert colors[0].tolist() == [40, 30, 110] and colors[2].tolist() == [250, 220, 40]
+    # uniform weights sit in the middle of the scale, not at its top
+    uniform = weight_colors(np.full(4, 0.25))
+    assert len({tuple(c) for c in uniform}) == 1
+    assert uniform[0].tolist() == scale_colors(np.array([0.5]))[0].tolist()
     assert weight_colors(np.zeros(3)).tolist() == [[40, 30, 110]] * 3
+    # with ESS about 80 of 1000 the heavy and the light particles get different colours
+    w = np.full(1000, 1e-6)
+    w[:80] = (1 - w[80:].sum()) / 80
+    colors = weight_colors(w).astype(int)
+    assert np.abs(colors[0] - colors[500]).sum() > 150
+    assert "linear-gradient" in weight_scale_legend() and "0 = 1/P" in weight_scale_legend()
+    legend = swatch_legend([("tracked", TRACKED_RGB, "outline"), ("truth", (1, 2, 3), "fill")])
+    assert "#e6781e" in legend and "#010203" in legend and "tracked" in legend
     trail = trail_colors(4)
     assert trail.shape == (4, 2, 3) and trail.dtype == np.uint8
     np.testing.assert_array_equal(trail[-1, 0], TRACKED_RGB)
     assert np.abs(trail[0, 0].astype(int) - TRAIL_LIGHT_RGB).max() < \
         np.abs(trail[0, 0].astype(int) - TRACKED_RGB).max()
+
+
+def test_video_padded_to_the_window_shape_is_not_stretched() -> None:
+    image = np.full((48, 64, 3), 200, np.uint8)
+    wide = fit_to_aspect(image, 2.0)
+    assert wide.shape == (48, 96, 3)
+    np.testing.assert_array_equal(wide[:, 16:80], image)
+    assert (wide[:, :16] == 24).all()
+    tall = fit_to_aspect(image, 1.0)
+    assert tall.shape == (64, 64, 3) and (tall[:8] == 24).all()
+    assert fit_to_aspect(image, 64 / 48).shape == image.shape

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import viser
+from viser import _messages as viser_messages
 
 from app.runs import Registry
 from app.scene import SceneView
@@ -38,3 +39,9 @@ class Context:
     @property
     def gui(self):
         return self.target.gui
+
+
+def run_javascript(client: viser.ClientHandle, source: str) -> None:
+    """Run a script in one tab's page (viser's own message for it, which viser uses to load
+    plotly; ``ClientHandle`` has no public method for it in the pinned viser version)."""
+    client._websock_connection.queue_message(viser_messages.RunJavascriptMessage(source=source))

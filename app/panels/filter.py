@@ -5,10 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from app.colors import weight_scale_legend
 from app.panels import Context
 from app.panels.latent import frame_numbers
 from app.panels.playback import PlaybackPanel
-from app.plots import CURSOR_SERIES, NUMERIC_X, cursor, degenerate_frames, weight_histogram
+from app.plots import (
+    CURSOR_SERIES,
+    cursor,
+    fixed_scales,
+    resampling_rule,
+    weight_histogram,
+)
 from app.runs import RunData
 from app.stepper import LiveStepper
 from gpdmgraph.errors import InputError
@@ -33,6 +40,7 @@ class FilterPanel:
             self.live_status = gui.add_markdown("Runs the filter on this run's capture, "
                                                 "one stage at a time.")
         self.stats = gui.add_markdown("")
+        self.weight_legend = gui.add_html(weight_scale_legend())
         self.hist = None
         self._hist_folder = gui.add_folder("Weights of this frame", expand_by_default=True)
         self.ess_plot = None
@@ -62,24 +70,27 @@ class FilterPanel:
         if self.hist is not None:
             self.hist.data = weight_histogram(a["particles_weight"][t])
         if self.ess_plot is not None:
-            x, ess_series, marked = self._ess_data
-            self.ess_plot.data = (x, ess_series, marked, cursor(ess_series, t))
+            x, ess_series, rule = self._ess_data
+            self.ess_plot.data = (x, ess_series, rule, cursor(ess_series, t))
 
     def close(self) -> None:
         self.stepper.close()
 
     def _build_plots(self, run: RunData) -> None:
         """The weight histogram (log10 of P times the weight; 0 = uniform) and the ESS over
-        time with the frames below half the particles marked."""
+        time with the resampling rule the run used drawn as its threshold line."""
         for name in ("hist", "ess_plot"):
             if getattr(self, name) is not None:
                 getattr(self, name).remove()
                 setattr(self, name, None)
         gui = self.ctx.gui
+        p = run.n_particles
         ess = run.arrays["ess"].astype(np.float64)
         x = np.arange(run.n_frames, dtype=np.float64)
-        marked = np.where(degenerate_frames(ess, run.n_particles), ess, np.nan)
-        self._ess_data = (x, ess, marked)
+        threshold, rule = resampling_rule(run.header.get("settings") or {}, p)
+        self._ess_data = (x, ess, np.full(run.n_frames, threshold))
+        hist_x, _ = weight_histogram(run.arrays["particles_weight"][0])
+        most = max(float(weight_histogram(w)[1].max()) for w in run.arrays["particles_weight"])
         with self._hist_folder:
             self.hist = gui.add_uplot(
                 data=weight_histogram(run.arrays["particles_weight"][0]),
@@ -87,18 +98,17 @@ class FilterPanel:
                         {"label": "particles", "stroke": "#2860c0", "width": 1.5,
                          "fill": "rgba(40, 96, 192, 0.3)"}),
                 title="weight histogram (0 = uniform 1/P)", aspect=2.0,
-                legend={"show": False}, scales=NUMERIC_X)
+                legend={"show": False},
+                scales=fixed_scales((hist_x[0], hist_x[-1]), (0, max(most, 1.0) * 1.05)))
         with self._ess_folder:
             self.ess_plot = gui.add_uplot(
-                data=(x, ess, marked, cursor(ess, 0)),
+                data=(x, ess, self._ess_data[2], cursor(ess, 0)),
                 series=({"label": "frame"},
-                        {"label": "ESS", "stroke": "#2860c0", "width": 1.5},
-                        {"label": f"< {run.n_particles // 2}", "stroke": "#c03030",
-                         "width": 0, "points": {"show": True, "size": 6, "fill": "#c03030"}},
+                        {"label": "ESS (before resampling)", "stroke": "#2860c0", "width": 1.5},
+                        {"label": rule, "stroke": "#c03030", "width": 1.5, "dash": [6, 4]},
                         CURSOR_SERIES),
-                title=f"ESS of {run.n_particles} (resampled every frame)", aspect=2.0,
-                legend={"show": True},
-                scales={**NUMERIC_X, "y": {"auto": False, "range": [0, run.n_particles]}})
+                title=f"ESS of {p} particles", aspect=2.0, legend={"show": True},
+                scales=fixed_scales((0, max(run.n_frames - 1, 1)), (0, p * 1.02)))
 
     # -- step-through -----------------------------------------------------------------------
 
