@@ -75,3 +75,14 @@ def demo_data(tmp_path_factory) -> DemoData:
     finally:
         os.chdir(before)
     return DemoData((workdir / "gpdmgraph-data").resolve(), result)
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The counts of the suite's own fuzzing (tests/fuzzcount.py), when fuzz tests ran."""
+    from fuzzcount import summary_lines
+
+    lines = summary_lines()
+    if lines:
+        terminalreporter.section("fuzz counts")
+        for line in lines:
+            terminalreporter.write_line(line)

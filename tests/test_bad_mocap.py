@@ -100,7 +100,7 @@ def test_empty_file(tmp_path, suffix):
 def test_empty_skeleton_file(tmp_path):
     amc = _amc_with(tmp_path, lambda lines: lines)
     (tmp_path / "07.asf").write_text("")
-    with pytest.raises(MocapFormatError, match="07.asf: file is empty"):
+    with pytest.raises(MocapFormatError, match="07.asf:1: file is empty"):
         load_motion(amc)
 
 

@@ -7,19 +7,26 @@ frame (the ASF ``axis``), as the CMU mocap player does.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from gpdmgraph.errors import MocapFormatError
-from gpdmgraph.motion.motion import Motion
+from gpdmgraph.motion.motion import Motion, checked_motion
 from gpdmgraph.motion.rotations import continuous_quats, euler_to_matrix, matrix_to_quat
 from gpdmgraph.motion.skeleton import Skeleton
-from gpdmgraph.motion.text import parse_floats, read_lines
+from gpdmgraph.motion.text import exact_floats, name_token, parse_floats, read_lines
 
 DEFAULT_FPS = 120.0
 _ROT = {"rx": "x", "ry": "y", "rz": "z"}
+_ROOT_CHANNELS = ("tx", "ty", "tz", "rx", "ry", "rz")
+MM_PER_UNIT_RANGE = (1e-3, 1e4)
+"""Accepted millimetres per ASF length unit (CMU and HDM05: 25.4 / 0.45 = 56.4)."""
+MAX_BONE_MM = 5000.0
+"""Longest accepted bone: a longer one is a broken file, not a person."""
+_FRAME_NUMBER = re.compile(r"[0-9]{1,9}")
 
 
 @dataclass
@@ -46,7 +53,7 @@ class AsfSkeleton:
 def _axis_matrix(tokens: list[str], path: Path, line: int) -> np.ndarray:
     if len(tokens) != 4:
         raise MocapFormatError("axis needs three angles and an order like XYZ", path, line)
-    angles = np.deg2rad(parse_floats(tokens[:3], path, line))
+    angles = np.deg2rad(exact_floats(tokens[:3], 3, "axis", path, line))
     order = tokens[3].lower()
     if sorted(order) != ["x", "y", "z"]:
         raise MocapFormatError(f"axis order {tokens[3]!r} is not a permutation of XYZ", path, line)
@@ -79,31 +86,48 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
                 continue
             continue
         if section == ":units" and key == "length":
-            length_unit = parse_floats(tokens[1:2], path, number)[0]
-            if length_unit <= 0:
-                raise MocapFormatError("units length must be positive", path, number)
+            length_unit = exact_floats(tokens[1:], 1, "length", path, number)[0]
+            low, high = MM_PER_UNIT_RANGE
+            if not length_unit > 0 or not low <= 25.4 / length_unit <= high:
+                raise MocapFormatError(
+                    f"units length {tokens[1]} is not a plausible unit (it must give "
+                    f"{low:g} to {high:g} mm per unit; CMU files say 0.45)", path, number)
         elif section == ":root":
             if key == "order":
                 root_order = tuple(t.lower() for t in tokens[1:])
+                bad = [t for t in root_order if t not in _ROOT_CHANNELS]
+                if bad or len(set(root_order)) != len(root_order) or not root_order:
+                    raise MocapFormatError(
+                        "root order must list distinct channels of TX TY TZ RX RY RZ, got "
+                        f"{' '.join(tokens[1:]) or 'nothing'!r}", path, number)
             elif key == "orientation":
-                root_axis = euler_to_matrix(
-                    np.deg2rad(parse_floats(tokens[1:4], path, number))[::-1], "zyx")
+                root_axis = euler_to_matrix(np.deg2rad(
+                    exact_floats(tokens[1:], 3, "root orientation", path, number))[::-1], "zyx")
         elif section == ":bonedata":
             if key == "begin":
                 bone = _Bone(name="", line=number)
             elif key == "end":
                 if bone is None or not bone.name:
                     raise MocapFormatError("bone without a name", path, number)
+                if bone.name in bones or bone.name == "root":
+                    raise MocapFormatError(f"bone name {bone.name!r} is used twice", path,
+                                           bone.line)
+                if np.linalg.norm(bone.direction) * bone.length * 25.4 / length_unit > \
+                        MAX_BONE_MM:
+                    raise MocapFormatError(f"bone {bone.name!r} is longer than {MAX_BONE_MM:g} "
+                                           "mm: direction or length is damaged", path, bone.line)
                 bones[bone.name] = bone
                 bone = None
             elif bone is None:
                 continue
             elif key == "name":
-                bone.name = tokens[1]
+                bone.name = name_token(tokens, "name", path, number)
             elif key == "direction":
-                bone.direction = np.array(parse_floats(tokens[1:4], path, number))
+                bone.direction = np.array(exact_floats(tokens[1:], 3, "direction", path, number))
             elif key == "length":
-                bone.length = parse_floats(tokens[1:2], path, number)[0]
+                bone.length = exact_floats(tokens[1:], 1, "length", path, number)[0]
+                if bone.length < 0:
+                    raise MocapFormatError("bone length must be >= 0", path, number)
             elif key == "axis":
                 bone.axis = _axis_matrix(tokens[1:], path, number)
             elif key == "dof":
@@ -111,12 +135,17 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
                 unknown = [d for d in bone.dofs if d not in _ROT]
                 if unknown:
                     raise MocapFormatError(f"unsupported bone dof {unknown[0]!r}", path, number)
+                if len(set(bone.dofs)) != len(bone.dofs):
+                    raise MocapFormatError("a bone dof is listed twice", path, number)
         elif section == ":hierarchy" and key not in ("begin", "end"):
             hierarchy.append((tokens[0], tokens[1:], number))
+    if bone is not None:
+        raise MocapFormatError("bone without its 'end' (file truncated?)", path, bone.line)
     if not bones:
-        raise MocapFormatError("no :bonedata section with bones: not an ASF file", path)
+        raise MocapFormatError("no :bonedata section with bones: not an ASF file", path,
+                               len(lines))
     if not root_order:
-        raise MocapFormatError(":root has no 'order' line", path)
+        raise MocapFormatError(":root has no 'order' line", path, len(lines))
     mm = 25.4 / length_unit
     parent_of: dict[str, str] = {}
     for parent, children, number in hierarchy:
@@ -125,6 +154,9 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
         for child in children:
             if child not in bones:
                 raise MocapFormatError(f"hierarchy names unknown bone {child!r}", path, number)
+            if child in parent_of:
+                raise MocapFormatError(f"bone {child!r} has two parents in the :hierarchy",
+                                       path, number)
             parent_of[child] = parent
     orphans = [b for b in bones if b not in parent_of]
     if orphans:
@@ -159,6 +191,10 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
             offsets.append(_vector(bones[name], mm))
             axes.append(np.eye(3))
             dofs.append(())
+    unreachable = [b for b in bones if b not in index]
+    if unreachable:
+        raise MocapFormatError(f"bone {unreachable[0]!r} is not connected to the root (a cycle "
+                               "in the :hierarchy)", path, bones[unreachable[0]].line)
     skeleton = Skeleton(
         names=tuple(names), parents=np.array(parents), offsets=np.array(offsets),
         axes=np.array(axes), dofs=tuple(dofs))
@@ -193,7 +229,7 @@ def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> M
         if not text or text.startswith("#") or text.startswith(":"):
             continue
         tokens = text.split()
-        if len(tokens) == 1 and tokens[0].isdigit():
+        if len(tokens) == 1 and _FRAME_NUMBER.fullmatch(tokens[0]):
             current = {}
             frames.append(current)
             frame_numbers.append(int(tokens[0]))
@@ -208,13 +244,15 @@ def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> M
             raise MocapFormatError(
                 f"bone {name!r} is not a bone with DOFs of skeleton {asf.path}{hint}", path, number)
         values = parse_floats(tokens[1:], path, number)
+        if name in current:
+            raise MocapFormatError(f"bone {name!r} is given twice in one frame", path, number)
         if len(values) != expected[name]:
             raise MocapFormatError(
                 f"bone {name!r} has {len(values)} values, the skeleton gives it {expected[name]}",
                 path, number)
         current[name] = values
     if not frames:
-        raise MocapFormatError("no frames: not an AMC file", path)
+        raise MocapFormatError("no frames: not an AMC file", path, len(lines))
     for frame, number, line in zip(frames, frame_numbers, frame_lines, strict=True):
         missing = [b for b in expected if b not in frame]
         if missing:
@@ -233,10 +271,10 @@ def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> M
         if dofs:
             angles = np.array([f[name] for f in frames])
             local[:, skeleton.index(name)] = _rotation_matrices(angles, dofs)
-    return Motion(
+    return checked_motion(Motion(
         skeleton=skeleton, root_positions=position,
         rotations=continuous_quats(matrix_to_quat(local)), fps=float(fps), source=str(path),
-        frame_numbers=np.array(frame_numbers))
+        frame_numbers=np.array(frame_numbers, dtype=np.int64)), frame_lines)
 
 
 def load_asf_amc(amc_path: str | Path, asf_path: str | Path | None = None,

@@ -13,24 +13,29 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph.errors import MocapFormatError
-from gpdmgraph.motion.motion import Motion
+from gpdmgraph.motion.motion import Motion, checked_motion
 from gpdmgraph.motion.rotations import continuous_quats, euler_to_matrix, matrix_to_quat
 from gpdmgraph.motion.skeleton import Skeleton
-from gpdmgraph.motion.text import parse_floats, read_lines
+from gpdmgraph.motion.text import exact_floats, exact_int, name_token, parse_floats, read_lines
 
 _ROT = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
 _POS = ("xposition", "yposition", "zposition")
 CMU_UNIT_MM = 25.4 / 0.45
+FRAME_TIME_RANGE = (1e-4, 10.0)
+"""Accepted ``Frame Time`` in seconds (10000 to 0.1 fps)."""
+MAX_FRAMES = 10_000_000
 
 
-def _guess_mm_per_unit(offsets: np.ndarray, parents: list[int]) -> float:
+def _guess_mm_per_unit(offsets: np.ndarray, parents: list[int], path: Path,
+                       line: int) -> float:
     """Scale that makes the skeleton's height plausible for an adult (about 1.5-2 m)."""
     positions = np.zeros_like(offsets)
     for j in range(1, len(parents)):
         positions[j] = positions[parents[j]] + offsets[j]
     height = float(np.ptp(positions[:, 1]))
-    if height <= 0:
-        raise MocapFormatError("the rest skeleton has no height; cannot guess its units")
+    if not height > 1e-6 * max(1.0, float(np.abs(positions).max())):
+        raise MocapFormatError("the rest skeleton has no height (OFFSETs along Y); cannot guess "
+                               "its units", path, line)
     for scale in (CMU_UNIT_MM, 10.0, 1.0, 25.4, 1000.0):
         if 1200.0 <= height * scale <= 2300.0:
             return scale
@@ -57,15 +62,23 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
         if key == "HIERARCHY":
             continue
         if key in ("ROOT", "JOINT"):
-            if len(tokens) < 2:
-                raise MocapFormatError(f"{tokens[0]} without a name", path, number)
+            name = name_token(tokens, tokens[0], path, number)
             if key == "ROOT" and names:
                 raise MocapFormatError("more than one ROOT", path, number)
-            pending_name = tokens[1]
+            if key == "JOINT" and not stack:
+                raise MocapFormatError("JOINT outside the ROOT", path, number)
+            if name in names:
+                raise MocapFormatError(f"joint name {name!r} is used twice", path, number)
+            pending_name = name
         elif key == "END":
-            pending_name = (names[stack[-1]] if stack else "site") + "_end"
+            if not stack:
+                raise MocapFormatError("End Site outside a joint", path, number)
+            pending_name = names[stack[-1]] + "_end"
+            if pending_name in names:
+                raise MocapFormatError(f"joint {names[stack[-1]]!r} has two End Sites", path,
+                                       number)
         elif key == "{":
-            if pending_name is None:
+            if pending_name is None or len(tokens) != 1:
                 raise MocapFormatError("'{' without a joint", path, number)
             names.append(pending_name)
             parents.append(stack[-1] if stack else -1)
@@ -78,13 +91,13 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
                 raise MocapFormatError("unbalanced '}'", path, number)
             stack.pop()
         elif key == "OFFSET":
-            if not stack or len(tokens) != 4:
-                raise MocapFormatError("OFFSET needs three numbers inside a joint", path, number)
-            offsets[stack[-1]] = parse_floats(tokens[1:4], path, number)
+            if not stack:
+                raise MocapFormatError("OFFSET outside a joint", path, number)
+            offsets[stack[-1]] = exact_floats(tokens[1:], 3, "OFFSET", path, number)
         elif key == "CHANNELS":
             if not stack:
                 raise MocapFormatError("CHANNELS outside a joint", path, number)
-            count = int(parse_floats(tokens[1:2], path, number)[0])
+            count = exact_int(tokens[1:2], "CHANNELS count", path, number, 0, 6)
             names_ch = tuple(t.lower() for t in tokens[2:])
             if len(names_ch) != count:
                 raise MocapFormatError(
@@ -92,6 +105,11 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
             bad = [c for c in names_ch if c not in _ROT and c not in _POS]
             if bad:
                 raise MocapFormatError(f"unknown channel {bad[0]!r}", path, number)
+            if len(set(names_ch)) != len(names_ch):
+                raise MocapFormatError("a channel is listed twice", path, number)
+            if stack[-1] != 0 and any(c in _POS for c in names_ch):
+                raise MocapFormatError(f"joint {names[stack[-1]]!r} has position channels; only "
+                                       "the root may", path, number)
             channels[stack[-1]] = names_ch
         elif key == "MOTION":
             motion_line = number
@@ -99,7 +117,7 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
         else:
             raise MocapFormatError(f"unexpected {tokens[0]!r} in HIERARCHY", path, number)
     if not names:
-        raise MocapFormatError("no HIERARCHY with a ROOT: not a BVH file", path)
+        raise MocapFormatError("no HIERARCHY with a ROOT: not a BVH file", path, number)
     if motion_line is None:
         raise MocapFormatError("no MOTION section (file truncated after the hierarchy?)", path,
                                number)
@@ -111,10 +129,12 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
             " ".join(header[1][1][:2]).lower() != "frame time:":
         raise MocapFormatError("MOTION must be followed by 'Frames: N' and 'Frame Time: s'", path,
                                motion_line)
-    n_frames = int(parse_floats(header[0][1][1:2], path, header[0][0])[0])
-    frame_time = parse_floats(header[1][1][2:3], path, header[1][0])[0]
-    if frame_time <= 0:
-        raise MocapFormatError("Frame Time must be positive", path, header[1][0])
+    n_frames = exact_int(header[0][1][1:], "Frames:", path, header[0][0], 1, MAX_FRAMES)
+    frame_time = exact_floats(header[1][1][2:], 1, "Frame Time:", path, header[1][0])[0]
+    low, high = FRAME_TIME_RANGE
+    if not low <= frame_time <= high:
+        raise MocapFormatError(f"Frame Time must be {low:g} to {high:g} s, got {frame_time:g}",
+                               path, header[1][0])
     n_channels = sum(len(c) for c in channels)
     rows = header[2:]
     if len(rows) < n_frames:
@@ -129,7 +149,8 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
                 path, line)
         data[t] = parse_floats(tokens, path, line)
     offsets_arr = np.array(offsets)
-    scale = mm_per_unit if mm_per_unit is not None else _guess_mm_per_unit(offsets_arr, parents)
+    scale = (mm_per_unit if mm_per_unit is not None
+             else _guess_mm_per_unit(offsets_arr, parents, path, motion_line))
     local = np.broadcast_to(np.eye(3), (n_frames, len(names), 3, 3)).copy()
     root_position = np.zeros((n_frames, 3))
     column = 0
@@ -142,15 +163,13 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
             local[:, j] = euler_to_matrix(np.deg2rad(values[:, rot]), order)
         for axis, name in enumerate(_POS):
             if name in chans:
-                if j != 0:
-                    raise MocapFormatError(
-                        f"joint {names[j]!r} has position channels; only the root may", path)
                 root_position[:, axis] = values[:, chans.index(name)]
     skeleton = Skeleton(
         names=tuple(names), parents=np.array(parents), offsets=offsets_arr * scale,
         axes=np.broadcast_to(np.eye(3), (len(names), 3, 3)).copy(),
         dofs=tuple(tuple(c[0] for c in ch if c in _ROT) for ch in channels))
-    return Motion(
+    return checked_motion(Motion(
         skeleton=skeleton, root_positions=(root_position + offsets_arr[0]) * scale,
         rotations=continuous_quats(matrix_to_quat(local)), fps=round(1.0 / frame_time, 3),
-        source=str(path), frame_numbers=np.arange(1, n_frames + 1))
+        source=str(path), frame_numbers=np.arange(1, n_frames + 1)),
+        [line for line, _ in rows[:n_frames]])

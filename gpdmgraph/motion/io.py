@@ -13,6 +13,8 @@ from gpdmgraph.motion.motion import Motion
 def load_motion(path: str | Path, skeleton: str | Path | None = None) -> Motion:
     """A :class:`Motion` from an ``.amc`` (with its ASF, found beside it or given) or ``.bvh``."""
     path = Path(path)
+    if path.is_dir():
+        raise MocapFormatError("is a folder, not a mocap file", path)
     if not path.is_file():
         raise MocapFormatError("file not found", path)
     suffix = path.suffix.lower()

@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gpdmgraph.errors import InputError
+from gpdmgraph.errors import InputError, MocapFormatError
 from gpdmgraph.motion.rotations import continuous_quats
 from gpdmgraph.motion.skeleton import Skeleton, forward_kinematics, marker_indices
 
@@ -50,8 +50,8 @@ class Motion:
 
     def resample(self, fps: float) -> Motion:
         """The motion at a lower rate that divides this one (120 -> 60 keeps every 2nd frame)."""
-        step = self.fps / fps
-        if fps <= 0 or abs(step - round(step)) > 1e-6 or round(step) < 1:
+        step = self.fps / fps if np.isfinite(fps) and fps > 0 else float("nan")
+        if not np.isfinite(step) or abs(step - round(step)) > 1e-6 or round(step) < 1:
             raise InputError(
                 f"cannot resample {self.fps:g} fps to {fps:g} fps: the target must divide the "
                 "source rate (e.g. 120 -> 60 or 30)", path=self.source)
@@ -72,6 +72,32 @@ class Motion:
             fps=float(fps),
             frame_numbers=self.frame_numbers[index],
         )
+
+
+FPS_RANGE = (0.1, 10000.0)
+"""Accepted frame rates of a motion (frames per second)."""
+
+
+def checked_motion(motion: Motion, frame_lines: list[int] | np.ndarray) -> Motion:
+    """``motion`` if it is usable (at least one frame, finite positions and rotations, a frame
+    rate in :data:`FPS_RANGE`), else a MocapFormatError naming its file and the line of the
+    first bad frame (``frame_lines[t]`` is frame t's line)."""
+    path = motion.source
+    low, high = FPS_RANGE
+    if not (np.isfinite(motion.fps) and low <= motion.fps <= high):
+        raise MocapFormatError(f"frame rate {motion.fps:g} fps is outside {low:g}..{high:g}",
+                               path, int(frame_lines[0]) if len(frame_lines) else None)
+    if motion.n_frames < 1:
+        raise MocapFormatError("no frames", path)
+    if not np.all(np.isfinite(motion.skeleton.offsets)):
+        raise MocapFormatError("the skeleton's bone offsets are not finite", path)
+    bad = ~(np.isfinite(motion.root_positions).all(axis=1)
+            & np.isfinite(motion.rotations).all(axis=(1, 2)))
+    if bad.any():
+        t = int(np.argmax(bad))
+        raise MocapFormatError(f"frame {t + 1} gives a non-finite pose", path,
+                               int(frame_lines[t]))
+    return motion
 
 
 def parse_frames(text: str | None, motion: Motion) -> Motion:
