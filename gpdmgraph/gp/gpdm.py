@@ -20,6 +20,7 @@ from threadpoolctl import threadpool_limits
 from gpdmgraph.atomic import write_npz
 from gpdmgraph.errors import FitError, ModelFileError
 from gpdmgraph.gp import io, kernels, linalg, objective
+from gpdmgraph.validate import check_array, check_int
 
 FORMAT = "gpdmgraph.gpdm"
 FORMAT_VERSION = 1
@@ -373,6 +374,8 @@ class GPDM:
                 f"field '{prefix}header': format {header.get('format')!r} version "
                 f"{header.get('version')!r}, expected {FORMAT!r} version {FORMAT_VERSION}")
         try:
+            check_int(header.get("latent_dim"), f"field '{prefix}header' entry 'latent_dim'",
+                      low=1, high=1000, error=ModelFileError)
             model = cls(latent_dim=int(header["latent_dim"]), balanced=bool(header["balanced"]),
                         max_iter=int(header["max_iter"]), n_rounds=int(header["n_rounds"]),
                         tol=float(header["tol"]), seed=int(header["seed"]))
@@ -381,14 +384,26 @@ class GPDM:
             model.fit_seconds_ = float(header["fit_seconds"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"field '{prefix}header': bad or missing entry ({exc})") from exc
-        model.Z_ = get("Z").astype(np.float64)
-        model.Y_ = get("Y").astype(np.float64)
-        model.sequence_lengths_ = [int(n) for n in get("sequence_lengths")]
-        model.log_alpha_ = get("log_alpha").astype(np.float64)
-        model.log_beta_ = get("log_beta").astype(np.float64)
-        model.W_ = get("W").astype(np.float64)
-        model.mean_ = get("mean").astype(np.float64)
-        model.scale_ = get("scale").astype(np.float64)
+        # Types, shapes, finiteness and ranges of every array (gpdmgraph.validate): a string
+        # array, 2-D lengths, a zero W or scale or a log-hyperparameter outside the fit's
+        # bounds is a damaged file, not a model.
+        def array(name: str, **rules) -> np.ndarray:
+            return check_array(get(name), prefix + name, error=ModelFileError, **rules)
+
+        tolerance = 1e-6
+        model.Z_ = array("Z", ndim=2)
+        model.Y_ = array("Y", ndim=2)
+        model.sequence_lengths_ = array("sequence_lengths", kind="i", ndim=1,
+                                        low=2).tolist()
+        model.log_alpha_ = array("log_alpha", shape=(4,), low=min(lo for lo, _ in
+                                 LOG_ALPHA_BOUNDS) - tolerance,
+                                 high=max(hi for _, hi in LOG_ALPHA_BOUNDS) + tolerance)
+        model.log_beta_ = array("log_beta", shape=(2,), low=min(lo for lo, _ in
+                                LOG_BETA_BOUNDS) - tolerance,
+                                high=max(hi for _, hi in LOG_BETA_BOUNDS) + tolerance)
+        model.W_ = array("W", ndim=1, low=1e-12, high=1e12)
+        model.mean_ = array("mean", ndim=1)
+        model.scale_ = array("scale", ndim=1, low=1e-12, high=1e12)
         n, d = model.Z_.shape if model.Z_.ndim == 2 else (-1, -1)
         D = model.Y_.shape[1] if model.Y_.ndim == 2 else -1
         if (d != model.latent_dim or model.Y_.shape[0] != n or sum(model.sequence_lengths_) != n

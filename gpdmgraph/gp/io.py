@@ -23,7 +23,9 @@ def read_npz(path: str | Path, error: type[InputError]) -> dict[str, np.ndarray]
     except (OSError, EOFError, ValueError, zipfile.BadZipFile) as exc:
         if isinstance(exc, InputError):
             raise
-        raise error(f"cannot read model file ({exc})", path) from exc
+        reason = "it holds pickled objects, which are never loaded" if "pickle" in str(exc) \
+            else str(exc)
+        raise error(f"cannot read model file: truncated or corrupt ({reason})", path) from exc
 
 
 def header_array(header: dict) -> np.ndarray:

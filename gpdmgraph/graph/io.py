@@ -26,6 +26,7 @@ from gpdmgraph.graph.gpdm_graph import GPDMGraph
 from gpdmgraph.graph.segment import Segment
 from gpdmgraph.graph.spaces import Candidates, TransitionSettings
 from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.validate import check_array, check_int, check_number
 
 FORMAT = "gpdmgraph-model"
 VERSION = 1
@@ -88,15 +89,22 @@ def model_from_arrays(arrays: dict[str, np.ndarray]) -> Model:
             raise ModelFileError(f"missing field '{name}'")
         return np.asarray(arrays[name])
 
+    K = check_int(header.get("n_spaces"), "header entry 'n_spaces'", low=1, high=10_000,
+                  error=ModelFileError)
+    settings_entry = header.get("settings")
+    if not isinstance(settings_entry, dict):
+        raise ModelFileError("header entry 'settings' must be an object")
+    for key, value in settings_entry.items():
+        check_number(value, f"header entry 'settings.{key}'", low=0.0, error=ModelFileError)
     try:
-        K = int(header["n_spaces"])
-        settings = TransitionSettings(**header["settings"])
+        settings = TransitionSettings(**settings_entry)
         spec = FeatureSpec.from_arrays(arrays)
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelFileError(f"bad or missing header entry or feature spec ({exc})") from exc
+    _check_spec(spec, arrays)
     gpdms = [GPDM.from_arrays(arrays, prefix=f"gpdm{k}_") for k in range(K)]
-    seg = get("segments").astype(np.int64)
-    space = get("segment_space").astype(np.int64)
+    seg = check_array(get("segments"), "segments", kind="i", low=0, error=ModelFileError)
+    space = check_array(get("segment_space"), "segment_space", kind="i", error=ModelFileError)
     if seg.ndim != 2 or seg.shape[1] != 3 or space.shape != (len(seg),) or \
             (len(space) and (space.min() < 0 or space.max() >= K)):
         raise ModelFileError("fields 'segments'/'segment_space': inconsistent shapes or spaces")
@@ -107,19 +115,50 @@ def model_from_arrays(arrays: dict[str, np.ndarray]) -> Model:
         if K != 1:
             raise ModelFileError(f"a 'gpdm' model has one space, this file has {K}")
         return SingleGPDM(spec, gpdms, segments, space, settings)
-    c = Candidates(poses=get("candidate_pose").astype(float),
-                   space=get("candidate_space").astype(np.int64),
-                   frame=get("candidate_frame").astype(np.int64),
-                   latent=get("candidate_latent").astype(float))
+    c = Candidates(poses=check_array(get("candidate_pose"), "candidate_pose",
+                                     error=ModelFileError),
+                   space=check_array(get("candidate_space"), "candidate_space", kind="i",
+                                     error=ModelFileError),
+                   frame=check_array(get("candidate_frame"), "candidate_frame", kind="i",
+                                     low=0, error=ModelFileError),
+                   latent=check_array(get("candidate_latent"), "candidate_latent",
+                                      error=ModelFileError))
     n = len(c.space)
     if (c.poses.shape != (n, spec.dim) or c.frame.shape != (n,)
             or c.latent.shape != (n, gpdms[0].latent_dim) or len(segments) != K
             or (n and (c.space.min() < 0 or c.space.max() >= K))):
         raise ModelFileError("fields 'candidate_*': inconsistent shapes or spaces")
     graph = GPDMGraph(spec, gpdms, segments, c, settings)
-    if not np.array_equal(graph.links, get("links").reshape(-1, 2)):
+    links = check_array(get("links"), "links", kind="i", error=ModelFileError)
+    if links.size % 2 or not np.array_equal(graph.links, links.reshape(-1, 2)):
         raise ModelFileError("field 'links' does not match the segments")
     return graph
+
+
+def _check_spec(spec: FeatureSpec, arrays: dict[str, np.ndarray]) -> None:
+    """The feature spec's skeleton is a tree (joint 0 the root, every parent before its
+    child), with finite offsets and DOF frames, and the spec's arrays fit it."""
+    skeleton = spec.skeleton
+    J = len(skeleton.names)
+    parents = check_array(skeleton.parents, "features_skeleton_parents", kind="i", shape=(J,),
+                          error=ModelFileError)
+    if J < 1 or parents[0] != -1 or np.any(parents[1:] < 0) or \
+            np.any(parents[1:] >= np.arange(1, J)):
+        raise ModelFileError("field 'features_skeleton_parents' is not a tree with the root "
+                             "first and every parent before its child")
+    check_array(skeleton.offsets, "features_skeleton_offsets", shape=(J, 3),
+                error=ModelFileError)
+    check_array(skeleton.axes, "features_skeleton_axes", shape=(J, 3, 3), error=ModelFileError)
+    if len(skeleton.dofs) != J:
+        raise ModelFileError(f"field 'features_skeleton_dofs' has {len(skeleton.dofs)} joints, "
+                             f"the skeleton {J}")
+    check_number(spec.fps, "field 'features_fps'", low=0.0, low_open=True, high=10000.0,
+                 error=ModelFileError)
+    if arrays["features_keep"].dtype.kind != "b" or spec.keep.shape != (J - 1, 3) or \
+            spec.fill.shape != (J - 1, 3):
+        raise ModelFileError("fields 'features_keep'/'features_fill' are not a boolean mask and "
+                             "values of shape (joints - 1, 3)")
+    check_array(spec.fill, "features_fill", error=ModelFileError)
 
 
 def load_model(path: str | Path) -> Model:

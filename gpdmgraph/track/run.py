@@ -19,7 +19,6 @@ they are returned as stored, and readers such as the app search for them in the 
 
 from __future__ import annotations
 
-import json
 import os
 import zipfile
 from dataclasses import dataclass, field
@@ -32,6 +31,14 @@ from gpdmgraph.atomic import write_npz, write_text
 from gpdmgraph.errors import RunFileError
 from gpdmgraph.track.evaluate import marker_errors
 from gpdmgraph.track.stages import STAGES
+from gpdmgraph.validate import (
+    check_array,
+    check_int,
+    check_number,
+    check_text,
+    dumps_strict,
+    loads_strict,
+)
 
 FORMAT = "gpdmgraph-run"
 VERSION = 1
@@ -113,7 +120,8 @@ class TrackingRun:
 
     @property
     def fps(self) -> float:
-        return self.n_frames / self.seconds if self.seconds > 0 else float("inf")
+        """Frames tracked per second (0 when no time was recorded)."""
+        return self.n_frames / self.seconds if self.seconds > 0 else 0.0
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.arrays[key]
@@ -141,10 +149,11 @@ class TrackingRun:
         npz, summary = run_paths(path)
         npz.parent.mkdir(parents=True, exist_ok=True)
         stored = TrackingRun(_paths_relative_to(self.header, npz.parent), self.arrays)
-        payload = {"header": np.array(json.dumps(stored.header))}
+        summary_text = dumps_strict(stored.summary(), indent=2) + "\n"  # NaN -> InputError
+        payload = {"header": np.array(dumps_strict(stored.header))}
         payload.update({k: v for k, v in self.arrays.items() if k in ARRAYS + OPTIONAL})
         write_npz(npz, payload)
-        write_text(summary, json.dumps(stored.summary(), indent=2) + "\n")
+        write_text(summary, summary_text)
         return npz
 
     @classmethod
@@ -157,12 +166,14 @@ class TrackingRun:
             with np.load(npz, allow_pickle=False) as data:
                 if "header" not in data.files:
                     raise RunFileError("not a gpdmgraph run file (no header)", npz)
-                header = json.loads(str(data["header"]))
+                header = loads_strict(str(data["header"]), error=RunFileError, path=npz)
                 arrays = {k: data[k] for k in data.files if k != "header"}
         except RunFileError:
             raise
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-            raise RunFileError(f"run file is truncated or corrupt ({exc})", npz) from None
+            reason = "it holds pickled objects, which are never loaded" if "pickle" in str(exc) \
+                else str(exc)
+            raise RunFileError(f"run file is truncated or corrupt ({reason})", npz) from None
         _validate(header, arrays, npz)
         return cls(_paths_resolved_from(header, npz.parent), arrays)
 
@@ -204,8 +215,26 @@ def _validate(header: Any, arrays: dict[str, np.ndarray], path: Path) -> None:
     missing = [k for k in HEADER_KEYS if k not in header] + [k for k in ARRAYS if k not in arrays]
     if missing:
         raise RunFileError(f"run file lacks {', '.join(missing)}", path)
-    t, p = int(header["frames"]), int(header["particles"])
-    k, d = int(header["spaces"]), int(header["latent_dim"])
+
+    def count(key: str, high: int) -> int:
+        return check_int(header[key], f"header field {key!r}", low=1, high=high,
+                         error=RunFileError, path=path)
+
+    t, p = count("frames", 10_000_000), count("particles", 10_000_000)
+    k, d = count("spaces", 100_000), count("latent_dim", 1000)
+    for key in ("method", "bundle", "model"):
+        check_text(header[key], f"header field {key!r}", error=RunFileError, path=path)
+    if header["seed"] is not None:
+        check_int(header["seed"], "header field 'seed'", error=RunFileError, path=path)
+    if not isinstance(header["settings"], dict):
+        raise RunFileError("header field 'settings' must be an object", path)
+    if "seconds" in header:
+        check_number(header["seconds"], "header field 'seconds'", low=0.0, error=RunFileError,
+                     path=path)
+    for key in ARRAYS + OPTIONAL:
+        if key in arrays and arrays[key].dtype.kind not in "iuf":
+            raise RunFileError(f"array {key!r} must hold numbers, holds {arrays[key].dtype}",
+                               path)
     shapes = {"estimate_markers": (t, 15, 3), "estimate_ground": (t, 2),
               "estimate_heading": (t,), "particles_space": (t, p), "particles_z": (t, p, d),
               "particles_weight": (t, p), "jumps": (t, k, k), "ess": (t,),
@@ -218,6 +247,14 @@ def _validate(header: Any, arrays: dict[str, np.ndarray], path: Path) -> None:
     if arrays["estimate_pose"].ndim != 2 or len(arrays["estimate_pose"]) != t:
         raise RunFileError(f"array 'estimate_pose' has shape {arrays['estimate_pose'].shape}",
                            path)
+    ranges = {"particles_space": (0, k - 1), "particles_weight": (0.0, None), "jumps": (0, None),
+              "ess": (0.0, None), "stage_seconds": (0.0, None)}
+    for key in ARRAYS + OPTIONAL:
+        if key in arrays:
+            low, high = ranges.get(key, (None, None))
+            kind = "i" if key in ("particles_space", "jumps", "frame_numbers") else "f"
+            check_array(arrays[key], key, kind=kind, low=low, high=high, error=RunFileError,
+                        path=path)
 
 
 

@@ -6,7 +6,6 @@ all of them track the same way.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from gpdmgraph.motion.features import RootStart
 from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.validate import check_number, load_json
 from gpdmgraph.vision.bundle import CaptureBundle
 
 METHODS = ("graph", "gpdm", "switching", "truth")
@@ -36,17 +36,19 @@ class InitialPose:
     def load(cls, path: str | Path) -> InitialPose:
         """From JSON ``{"pose": [D numbers], "ground": [x, z], "heading": rad}``."""
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-            pose = np.asarray(data["pose"], dtype=float)
-            x, z = (float(v) for v in data["ground"])
-            heading = float(data["heading"])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"initial pose must be JSON with 'pose', 'ground' [x, z] and "
-                             f"'heading' ({exc})", path) from None
-        if pose.ndim != 1 or not np.all(np.isfinite(pose)):
-            raise InputError("field 'pose' must be a flat list of finite numbers", path)
-        return cls(pose, RootStart(x, z, heading))
+        data = load_json(path, max_bytes=1 << 20)
+        if not isinstance(data, dict) or not {"pose", "ground", "heading"} <= set(data):
+            raise InputError("initial pose must be a JSON object with 'pose', 'ground' [x, z] "
+                             "and 'heading'", path)
+        pose, ground = data["pose"], data["ground"]
+        if not isinstance(pose, list) or not pose:
+            raise InputError("field 'pose' must be a non-empty list of numbers", path)
+        if not isinstance(ground, list) or len(ground) != 2:
+            raise InputError("field 'ground' must be [x, z] in mm", path)
+        values = [check_number(v, f"field 'pose[{i}]'", path=path) for i, v in enumerate(pose)]
+        x, z = (check_number(v, "field 'ground'", path=path) for v in ground)
+        heading = check_number(data["heading"], "field 'heading'", path=path)
+        return cls(np.array(values), RootStart(x, z, heading))
 
 
 def make_dynamics(model_path: str | Path | None, method: str, bundle: CaptureBundle):

@@ -8,7 +8,7 @@ fault in a :class:`BundleError` or :class:`CameraError`.
 
 from __future__ import annotations
 
-import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from gpdmgraph.errors import BundleError
+from gpdmgraph.validate import load_json
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.observe import Observation, ObserveSettings
 
@@ -125,13 +126,20 @@ def _check_size(shape: tuple, camera: Camera, path: Path) -> None:
 def _load_truth(path: Path, n_frames: int) -> Truth:
     try:
         with np.load(path, allow_pickle=False) as data:
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise BundleError("truth is not an npz archive", path)
             arrays = {key: data[key] for key in data.files}
-    except (OSError, ValueError) as exc:
-        raise BundleError(f"cannot read truth ({exc})", path) from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        if isinstance(exc, BundleError):
+            raise
+        raise BundleError(f"cannot read truth: truncated or corrupt ({exc})", path) from None
     for key, shape in (("markers", (n_frames, 15, 3)), ("root", (n_frames, 3)),
                        ("frames", (n_frames,))):
         if key not in arrays:
             raise BundleError(f"truth has no {key!r} array", path)
+        if arrays[key].dtype.kind not in "iuf":
+            raise BundleError(f"truth {key!r} must hold numbers, holds {arrays[key].dtype}",
+                              path)
         if arrays[key].shape != shape:
             raise BundleError(f"truth {key!r} has shape {arrays[key].shape}, expected {shape} "
                               f"for a {n_frames}-frame video", path)
@@ -143,10 +151,7 @@ def _load_truth(path: Path, n_frames: int) -> Truth:
 
 
 def _load_meta(path: Path) -> dict:
-    try:
-        meta = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise BundleError(f"cannot read meta ({exc})", path) from None
+    meta = load_json(path, error=BundleError, max_bytes=1 << 20)
     if not isinstance(meta, dict):
         raise BundleError("meta must be a JSON object", path)
     return meta

@@ -17,8 +17,11 @@ import numpy as np
 
 from gpdmgraph.atomic import write_text
 from gpdmgraph.errors import CameraError
+from gpdmgraph.validate import check_array, check_int, check_number, load_json
 
 CAMERA_KEYS = ("width", "height", "fps", "K", "R", "t", "dist")
+MAX_IMAGE_SIDE = 16384
+"""Largest accepted image width or height in pixels."""
 _SHAPES = {"K": (3, 3), "R": (3, 3), "t": (3,), "dist": (5,)}
 
 
@@ -142,22 +145,20 @@ class Camera:
             value = data[key]
             if key in _SHAPES:
                 try:
-                    array = np.asarray(value, dtype=np.float64)
+                    array = np.asarray(value)
                 except (TypeError, ValueError):
-                    raise CameraError(f"key {key!r} must be numbers of shape "
-                                      f"{_SHAPES[key]}", path) from None
-                if array.shape != _SHAPES[key]:
-                    raise CameraError(f"key {key!r} must have shape {_SHAPES[key]}, "
-                                      f"got {array.shape}", path)
-                values[key] = array
+                    array = np.asarray(None)
+                if array.dtype.kind not in "iuf" or array.shape != _SHAPES[key]:
+                    raise CameraError(f"key {key!r} must be numbers of shape {_SHAPES[key]}",
+                                      path)
+                values[key] = check_array(array, key, shape=_SHAPES[key], error=CameraError,
+                                          path=path)
             elif key in ("width", "height"):
-                if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                    raise CameraError(f"key {key!r} must be a positive integer", path)
-                values[key] = value
+                values[key] = check_int(value, f"key {key!r}", low=1, high=MAX_IMAGE_SIDE,
+                                        error=CameraError, path=path)
             else:
-                if isinstance(value, bool) or not isinstance(value, int | float) or value <= 0:
-                    raise CameraError(f"key {key!r} must be a positive number", path)
-                values[key] = float(value)
+                values[key] = check_number(value, f"key {key!r}", low=0.0, low_open=True,
+                                           high=10000.0, error=CameraError, path=path)
         try:
             return cls(**values)
         except CameraError as exc:
@@ -167,15 +168,7 @@ class Camera:
     def load(cls, path: str | Path) -> Camera:
         """Read and validate ``camera.json``."""
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise CameraError(f"cannot read camera file ({exc.strerror})", path) from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise CameraError(f"not valid JSON ({exc.msg})", path, exc.lineno) from None
-        return cls.from_dict(data, path)
+        return cls.from_dict(load_json(path, error=CameraError, max_bytes=1 << 20), path)
 
     @classmethod
     def look_at(cls, eye: np.ndarray, target: np.ndarray, focal: float, width: int = 640,
