@@ -9,7 +9,9 @@ when it connects and dropped when it leaves.
 
 from __future__ import annotations
 
+import errno
 import logging
+import socket
 import threading
 import time
 from dataclasses import dataclass, field
@@ -25,6 +27,7 @@ from app.pipeline import job_kinds
 from app.runs import Registry
 from app.scene import SceneView
 from app.store import AnnotationStore
+from gpdmgraph.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +41,63 @@ class Session:
     gui: Gui
 
 DEFAULT_HOST = "127.0.0.1"
+RESOLVE_TIMEOUT_S = 3.0
+
+
+def resolve_host(host: str, timeout_s: float = RESOLVE_TIMEOUT_S) -> tuple:
+    """The first TCP address of ``host`` (a name or an IP); an InputError when it does not
+    resolve within ``timeout_s`` (a name the resolver cannot answer must not hang start-up)."""
+    if not host or "\x00" in host or len(host) > 253:
+        raise InputError(f"--host {host[:40]!r} is not a host name or address")
+    answer: dict = {}
+
+    def lookup() -> None:
+        try:
+            answer["infos"] = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+        except (OSError, UnicodeError) as exc:
+            answer["error"] = exc
+
+    # A daemon thread: a resolver that never answers must not keep the process from exiting.
+    thread = threading.Thread(target=lookup, name="gpdmgraph-resolve", daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    if thread.is_alive():
+        raise InputError(f"--host {host!r} did not resolve within {timeout_s:g} s")
+    if "error" in answer:
+        raise InputError(f"--host {host!r} does not resolve to an address "
+                         f"({answer['error']})")
+    infos = answer["infos"]
+    if not infos:
+        raise InputError(f"--host {host!r} does not resolve to an address")
+    family, _, _, _, address = infos[0]
+    return family, address[0]
+
+
+def check_address(host: str, ports: tuple[int, ...]) -> None:
+    """Before anything starts: ``host`` resolves and every one of ``ports`` is free on it, so
+    both servers get the ports asked for or none starts. Raises InputError naming the flag."""
+    for port in ports:
+        if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+            raise InputError(f"--port: port {port!r} is outside 1..65535 (the 3D scene uses "
+                             "PORT+1)")
+    family, address = resolve_host(host)
+    for port in ports:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                probe.bind((address, port))
+            except PermissionError:
+                raise InputError(f"--port: port {port} on {host} needs more privileges; "
+                                 "use a port above 1023") from None
+            except OSError as exc:
+                if exc.errno == errno.EADDRINUSE:
+                    raise InputError(f"--port: port {port} on {host} is already in use; "
+                                     "choose another --port") from None
+                if exc.errno == errno.EADDRNOTAVAIL:
+                    raise InputError(f"--host {host!r} is not an address of this machine") \
+                        from None
+                raise InputError(f"--port: cannot listen on {host}:{port} ({exc.strerror})") \
+                    from None
 
 
 @dataclass
@@ -71,10 +131,18 @@ class AppServer:
         return f"http://{self.host}:{self.viser_port or self.port + 1}/"
 
     def start(self, timeout_s: float = 20.0) -> AppServer:
-        """Start viser and uvicorn (on a background thread) and wait until both listen."""
-        self.viser = viser.ViserServer(host=self.host, port=self.viser_port or self.port + 1,
-                                       verbose=False)
+        """Start viser and uvicorn (on a background thread) and wait until both listen.
+
+        The host and both ports are checked first (:func:`check_address`): a bad one is an
+        InputError and nothing has started. viser moves to the next free port when its own is
+        taken; the app refuses that, so the scene is where the printed URL says."""
+        wanted = self.viser_port or self.port + 1
+        check_address(self.host, (self.port, wanted))
+        self.viser = viser.ViserServer(host=self.host, port=wanted, verbose=False)
         self.viser_port = self.viser.get_port()
+        if self.viser_port != wanted:
+            self.viser.stop()
+            raise InputError(f"--port: port {wanted} of the 3D scene was taken while starting")
         self.viser.scene.set_up_direction("+y")
         self.viser.on_client_connect(self._connect)
         self.viser.on_client_disconnect(self._disconnect)
@@ -89,7 +157,9 @@ class AppServer:
         deadline = time.monotonic() + timeout_s
         while not self._uvicorn.started:
             if not self._thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError(f"the HTTP server did not start on {self.host}:{self.port}")
+                self.stop()
+                raise InputError(f"--port: the HTTP server did not start on "
+                                 f"{self.host}:{self.port} (taken while starting?)")
             time.sleep(0.05)
         return self
 

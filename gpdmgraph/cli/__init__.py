@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from gpdmgraph import __version__
+from gpdmgraph.cli.checks import check_arguments
 from gpdmgraph.cli.output import emit
 from gpdmgraph.errors import InputError
 
@@ -34,8 +35,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse that exits with status 2 and one line, as the rest of the CLI does."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        print(f"{self.prog}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
         raise SystemExit(2)
 
 
@@ -65,21 +65,30 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a malformed command line (one line)
+        return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:
         parser.print_help()
         return 2
     try:
+        check_arguments(args)
         result = args.func(args)
+        if result is not None:
+            emit(result, as_json=getattr(args, "json", False))
     except InputError as exc:
-        print(f"gpdmgraph {args.command}: error: {exc}", file=sys.stderr)
+        print(f"gpdmgraph {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"gpdmgraph {args.command}: interrupted", file=sys.stderr)
         return 130
-    if result is not None:
-        emit(result, as_json=getattr(args, "json", False))
     return 0
+
+
+def one_line(message: str) -> str:
+    """An error message on one line (newlines in file names or nested messages escaped)."""
+    return message.replace("\r", "\\r").replace("\n", "\\n")
 
 
 if __name__ == "__main__":

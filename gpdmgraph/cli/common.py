@@ -29,6 +29,6 @@ def load_mocap(arg: str, args: argparse.Namespace) -> Motion:
     if not path.exists() and arg in datasets.names():
         path = datasets.path(arg)
     motion = load_motion(path, getattr(args, "skeleton", None))
-    if getattr(args, "fps", None):
+    if getattr(args, "fps", None) is not None:
         motion = motion.resample(args.fps)
     return parse_frames(getattr(args, "frames", None), motion)

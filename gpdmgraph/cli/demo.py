@@ -29,8 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> dict | None:
+    from gpdmgraph.cli.serve import check_data_folder, check_serve_address
     from gpdmgraph.demo import make_demo
 
+    check_data_folder(Path(args.data))
+    if not args.no_serve:  # a bad address is found before the minutes of training
+        check_serve_address(args.host, args.port)
     update, close = progress_callback(1000, "demo")
     try:
         result = make_demo(Path(args.data) / "demo", particles=args.particles, seed=args.seed,

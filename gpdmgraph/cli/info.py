@@ -9,6 +9,7 @@ import numpy as np
 from gpdmgraph.cli.common import load_mocap
 from gpdmgraph.cli.output import add_json_flag
 from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.validate import about
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     motion = load_mocap(args.mocap, args)
-    spec = FeatureSpec.fit([motion])
+    with about(motion.source):
+        spec = FeatureSpec.fit([motion])
     ground = motion.root_positions[:, [0, 2]]
     speed = np.linalg.norm(np.diff(ground, axis=0), axis=1).sum() / max(motion.duration_s, 1e-9)
     bones = [n for n in motion.skeleton.names[1:] if not n.endswith("_end")]

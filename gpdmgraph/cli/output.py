@@ -2,35 +2,23 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
-import numpy as np
+from gpdmgraph.validate import dumps_strict, plain
 
 T = TypeVar("T")
 
 
-def _plain(value: Any) -> Any:
-    """JSON-ready copy of a result (numpy scalars and arrays become Python values)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 def emit(result: dict, as_json: bool) -> None:
-    """Print a command result on stdout."""
-    result = _plain(result)
+    """Print a command result on stdout: strict JSON (a NaN or infinite value is an InputError
+    naming its field, printed before anything reaches stdout), or readable lines."""
+    text = dumps_strict(result)
     if as_json:
-        print(json.dumps(result))
+        print(text)
         return
+    result = plain(result)
     width = max((len(k) for k in result), default=0)
     for key, value in result.items():
         if isinstance(value, list) and len(value) > 12:

@@ -36,10 +36,12 @@ def run(args: argparse.Namespace) -> None:
     from gpdmgraph.cli.output import progress_callback
 
     data = Path(args.data)
+    check_data_folder(data)
     runs = [Path(p) for p in args.runs]
     for path in runs:
         if not path.is_file():
             raise InputError("run file does not exist", path)
+    check_serve_address(args.host, args.port)
     if not runs and not any(data.rglob("*.run.npz")):
         update, close = progress_callback(100, "making the demo")
         try:
@@ -53,3 +55,20 @@ def run(args: argparse.Namespace) -> None:
         server.wait()
     finally:
         server.stop()
+
+
+def check_data_folder(data: Path) -> None:
+    """``--data`` is a folder (made when missing), not a file."""
+    if data.exists() and not data.is_dir():
+        raise InputError("--data names a file; give a folder", data)
+    try:
+        data.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--data cannot be made ({exc.strerror})", data) from None
+
+
+def check_serve_address(host: str, port: int) -> None:
+    """``--host`` resolves (within seconds) and PORT and PORT+1 are free on it."""
+    from app.server import check_address
+
+    check_address(host, (port, port + 1))
