@@ -6,15 +6,16 @@ Run: ``python benchmarks/transitions.py`` (about a minute: it learns the graph o
 so (landing noise and dynamics noise set to 0; the jump draws themselves stay random, 2000
 copies per frame). Prints, for the code as it is, next to the numbers recorded before the
 issue #12 rewrite (``benchmarks/transitions_before.json``, measured with this script on commit
-4060ec3):
+4060ec3, its one import of ``learn_graph`` from ``gpdmgraph.graph.model``, the module then):
 
 * jumps per 150 frames for a particle that follows a training motion (its latent point and
   pose the training frame's, every frame of every training sequence); links counted apart;
 * the one-step Eq. 8 error (pose after inter- and intra-transition against the training
   sequence's next pose) after jumping against staying, at the frames where a jump is possible
-  (target: jumping at most 2x staying);
+  inside a space, weighted by how many copies jump there (target: jumping at most 2x staying);
+  and after going through a segment's end (link), where staying would leave the training data;
 * mean |change of decoded pelvis height| (mm) a jump makes: the pose after jumping against the
-  pose after staying, one frame on (target under 3 mm), and the same for root tilt (deg);
+  pose after staying, one frame on, weighted alike (target under 3 mm), and root tilt (deg);
 * the share of particle steps whose latent speed is under 20 % of the space's training speed,
   over 150 noise-free frames from every training frame (target under 1 %), and the share of
   particles that are that slow at the last of those frames (frozen particles pile up there);
@@ -34,14 +35,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from gpdmgraph import datasets
+from gpdmgraph.graph import learn_graph
 from gpdmgraph.graph.io import load_model
 from gpdmgraph.motion.distance import paired_distance
 from gpdmgraph.motion.features import FeatureSpec
-
-try:  # the layout after the split of graph/model.py (issue #12)
-    from gpdmgraph.graph.learning import learn_graph
-except ImportError:  # the layout before it, so that the "before" column is this same script
-    from gpdmgraph.graph import learn_graph
 
 BEFORE = Path(__file__).with_name("transitions_before.json")
 COPIES = 2000
@@ -80,7 +77,7 @@ def follow(graph, rng: np.random.Generator) -> dict:
     """Jump counts, one-step errors and root changes along every training sequence."""
     spec = graph.spec
     jumps = links = frames = 0
-    err_jump, err_stay, dh, dtilt = [], [], [], []
+    err_jump, err_stay, err_link, weight, dh, dtilt = [], [], [], [], [], []
     for seq in timeline(graph):
         T = len(seq["space"])
         for t in range(T - 1):
@@ -101,23 +98,30 @@ def follow(graph, rng: np.random.Generator) -> dict:
             idx = np.flatnonzero(moved)[:200]
             nxt = graph.decode(new_space[idx], graph.intra_transition(new_space[idx], new_z[idx],
                                                                         rng))
-            truth = seq["pose"][t + 1][None]
-            err_jump.append(float(paired_distance(spec, nxt, np.repeat(truth, len(idx), 0))
-                                  .mean()))
-            err_stay.append(float(paired_distance(spec, stay, truth)[0]))
+            truth = np.repeat(seq["pose"][t + 1][None], len(idx), 0)
+            err = paired_distance(spec, nxt, truth)
+            if at_end:
+                err_link.append(float(err.mean()))
+                continue
+            weight.append(float(moved.mean()))
+            err_jump.append(float(err.mean()))
+            err_stay.append(float(paired_distance(spec, stay, truth[:1])[0]))
             dh.append(float(np.abs(nxt[:, HEIGHT] - stay[0, HEIGHT]).mean()))
             dtilt.append(float(np.degrees(np.abs(nxt[:, [PITCH, ROLL]]
                                                  - stay[0, [PITCH, ROLL]])).max(axis=1).mean()))
     per150 = 150.0 / frames
+    w = np.array(weight) / np.sum(weight)
+    jump, stay = float(w @ err_jump), float(w @ err_stay)
     return {"jumps_per_150_frames": round(jumps * per150, 2),
             "link_jumps_per_150_frames": round(links * per150, 2),
             "frames_where_a_jump_is_possible": len(err_jump),
-            "one_step_eq8_after_jump": round(float(np.mean(err_jump)), 5),
-            "one_step_eq8_staying": round(float(np.mean(err_stay)), 5),
-            "jump_over_stay": round(float(np.mean(err_jump) / np.mean(err_stay)), 2),
-            "pelvis_height_change_mm_mean": round(float(np.mean(dh)), 2),
+            "one_step_eq8_after_jump": round(jump, 5),
+            "one_step_eq8_staying": round(stay, 5),
+            "jump_over_stay": round(jump / stay, 2),
+            "one_step_eq8_after_link": round(float(np.mean(err_link)), 5) if err_link else None,
+            "pelvis_height_change_mm_mean": round(float(w @ dh), 2),
             "pelvis_height_change_mm_max": round(float(np.max(dh)), 2),
-            "root_tilt_change_deg_mean": round(float(np.mean(dtilt)), 2)}
+            "root_tilt_change_deg_mean": round(float(w @ dtilt), 2)}
 
 
 def freezing(graph, rng: np.random.Generator, frames: int = 150, jumps: bool = True) -> dict:

@@ -45,9 +45,7 @@ def test_graph_round_trip_is_exact(models, tmp_path):
     assert np.array_equal(loaded.decode(space, z), graph.decode(space, z))
     assert np.array_equal(loaded.intra_transition(space, z, np.random.default_rng(1)),
                           graph.intra_transition(space, z, np.random.default_rng(1)))
-    poses = graph.decode(space, z)
-    assert np.array_equal(loaded.exit_probabilities(space, poses),
-                          graph.exit_probabilities(space, poses))
+    assert np.array_equal(loaded.exit_probabilities(space, z), graph.exit_probabilities(space, z))
     assert [p.name for p in tmp_path.iterdir()] == ["walk.gpdmgraph.npz"]  # no temp file left
 
 

@@ -63,98 +63,138 @@ def test_all_three_implement_the_protocol(graph, single):
         assert isinstance(model, DynamicsModel)
 
 
-def _other_space_candidate(graph):
-    """A candidate index i and a space k != its space."""
-    i = 0
-    k = (int(graph.candidates.space[i]) + 1) % graph.n_spaces
-    return i, k
+def _best_exit_frame(graph):
+    """A training frame (stacked index) with the highest candidate-exit probability, its
+    space and latent point."""
+    c = graph.continuation
+    cost = graph._exits[1].min(axis=1)
+    cost[c.end_target >= 0] = np.inf
+    g = int(np.argmin(cost))
+    return g, int(c.timeline.space[g]), c.Z[g:g + 1]
 
 
-def test_jump_probability_depends_on_the_state(graph, data):
-    _, seqs = data
-    i, k = _other_space_candidate(graph)
-    at_candidate = graph.candidates.poses[i:i + 1]
-    # Mid-way between two consecutive candidates of sequence 0, a particle in space 0 (whose
-    # segment has no link out: sequence 0 is one segment).
-    frames = np.sort(graph.candidates.frame[graph.candidates.space == 0])
-    mid = (frames[1] + frames[2]) // 2
-    midway = seqs[0][mid:mid + 1]
-    p_at = graph.jump_probability(np.array([k]), at_candidate)[0]
-    p_mid = graph.jump_probability(np.array([0]), midway)[0]
-    assert p_at > 0.25
-    assert p_mid < 0.02 * p_at
+def test_jump_probability_depends_on_the_state(graph):
+    g, k, z = _best_exit_frame(graph)
+    p_at = graph.jump_probability(np.array([k]), z)[0]
+    assert 0.1 < p_at <= graph.settings.jump_rate
+    # Most frames of a walk are far from every candidate's motion: no jump there.
+    c = graph.continuation
+    inside = np.flatnonzero(c.end_target < 0)
+    p_all = graph.jump_probability(c.timeline.space[inside], c.Z[inside])
+    assert np.mean(p_all == 0) > 0.5
     # The rates come from the settings as they are (a graph whose settings change follows them).
     saved = graph.settings
     try:
         graph.settings = replace(saved, jump_rate=0.5 * saved.jump_rate)
-        halved = graph.jump_probability(np.array([k]), at_candidate)[0]
+        halved = graph.jump_probability(np.array([k]), z)[0]
     finally:
         graph.settings = saved
-    assert halved == pytest.approx(0.5 * p_at, rel=0.05)
-    # The switching baseline's probability is the same everywhere.
+    assert halved == pytest.approx(0.5 * p_at, rel=1e-9)
+    # The switching baseline's probability is the same everywhere inside a space.
     sw = SwitchingGPDM.from_graph(graph, switch_probability=0.1)
-    poses = np.vstack([at_candidate, midway])
-    assert np.array_equal(sw.jump_probability(np.array([k, 0]), poses), [0.1, 0.1])
+    both = np.array([g, inside[0]])
+    assert np.array_equal(sw.jump_probability(c.timeline.space[both], c.Z[both]), [0.1, 0.1])
 
 
-def test_inter_transition_follows_the_probabilities(graph):
-    i, k = _other_space_candidate(graph)
+def test_inter_transition_moves_as_many_as_the_probabilities_say(graph):
+    g, k, z = _best_exit_frame(graph)
     n = 4000
     rng = np.random.default_rng(1)
     space = np.full(n, k)
-    z = np.zeros((n, graph.latent_dim))
-    poses = np.repeat(graph.candidates.poses[i:i + 1], n, axis=0)
-    new_space, new_z, counts = graph.inter_transition(space, z, poses, rng)
+    zs = np.repeat(z, n, axis=0)
+    poses = graph.decode(space, zs)
+    new_space, new_z, counts = graph.inter_transition(space, zs, poses, rng)
     moved = new_space != k
-    expected = graph.jump_probability(space[:1], poses[:1])[0]
-    assert abs(moved.mean() - expected) < 4 * np.sqrt(expected * (1 - expected) / n)
+    expected = graph.jump_probability(space[:1], z)[0]
+    # Eq. 14: the count is n * p rounded, not a binomial draw.
+    assert abs(moved.sum() - n * expected) <= 1
     assert counts.shape == (graph.n_spaces, graph.n_spaces)
     assert counts.sum() == moved.sum() and counts[k].sum() == moved.sum()
     assert np.all(np.diag(counts) == 0)
-    # Jumpers land near the latent point of an exit in their new space.
-    assert np.all(np.isin(new_space[moved], graph.candidates.space.tolist()
-                          + graph.links[:, 1].tolist()))
-    assert np.array_equal(new_z[~moved], z[~moved])
+    assert np.all(np.isin(new_space[moved], graph.candidates.space.tolist()))
+    assert np.array_equal(new_z[~moved], zs[~moved])
     # Same generator state, same result.
-    again = graph.inter_transition(space, z, poses, np.random.default_rng(1))
+    again = graph.inter_transition(space, zs, poses, np.random.default_rng(1))
     assert np.array_equal(again[0], new_space) and np.array_equal(again[1], new_z)
 
 
-def test_segment_end_links_to_the_next_segment(graph):
+def test_jumpers_land_where_the_motion_goes_on_keeping_their_offsets(graph):
+    quiet = GPDMGraph(graph.spec, graph.gpdms, graph.segments, graph.candidates,
+                      replace(graph.settings, landing_noise=0.0, jump_rate=1.0))
+    g, k, z = _best_exit_frame(quiet)
+    rng = np.random.default_rng(3)
+    offsets = 0.02 * quiet._spread[k] * rng.standard_normal((50, 3))
+    zs = z + offsets
+    space = np.full(50, k)
+    new_space, new_z, _ = quiet.inter_transition(space, zs, quiet.decode(space, zs), rng)
+    moved = np.flatnonzero(new_space != k)
+    assert len(moved) > 10
+    # Not one shared point: each jumper keeps its own offset (scaled to the new space).
+    assert len(np.unique(new_z[moved].round(9), axis=0)) == len(moved)
+    c = quiet.continuation
+    for p in moved[:10]:
+        dest = new_space[p]
+        ratio = quiet._spread[dest] / quiet._spread[k]
+        base = new_z[p] - ratio * offsets[p]
+        assert np.min(np.linalg.norm(c.landing[c.timeline.space == dest] - base, axis=1)) < 1e-9
+
+
+def test_segment_end_links_to_the_next_frame_of_the_next_segment(graph):
+    """Following the training trajectory through a link reproduces the training poses."""
     assert len(graph.links) >= 1
     a, b = graph.links[0]
-    quiet = replace(graph.settings, jump_rate=0.0, landing_noise=0.0)
-    g = GPDMGraph(graph.spec, graph.gpdms, graph.segments, graph.candidates, quiet)
-    n = 2000
-    poses = np.repeat(g.gpdms[a].Y_[-1:], n, axis=0)
-    new_space, new_z, counts = g.inter_transition(np.full(n, a), np.zeros((n, 3)), poses,
-                                                  np.random.default_rng(2))
-    moved = new_space != a
-    assert moved.mean() > 0.5 and counts[a, b] == moved.sum()
-    assert np.all(new_space[moved] == b)
-    assert np.allclose(new_z[moved], g.gpdms[b].Z_[0])
+    quiet = GPDMGraph(graph.spec, graph.gpdms, graph.segments, graph.candidates,
+                      replace(graph.settings, landing_noise=0.0, dynamics_noise=0.0))
+    n = 200
+    rng = np.random.default_rng(2)
+    z = np.repeat(quiet.gpdms[a].Z_[-1:], n, axis=0)
+    space = np.full(n, a)
+    new_space, new_z, counts = quiet.inter_transition(space, z, quiet.decode(space, z), rng)
+    assert np.all(new_space == b) and counts[a, b] == n
+    # One intra-transition on, the pose is the next segment's first training pose; then its
+    # second, and so on: no frame skipped, and closer than staying past the end would be.
+    Y_b = quiet.gpdms[b].Y_
+    zb = new_z[:1]
+    for t in range(3):
+        zb = quiet.intra_transition(np.array([b]), zb, rng)
+        err = pose_distance(quiet.spec, quiet.decode(np.array([b]), zb), Y_b[t:t + 1])[0, 0]
+        assert err < 0.003, (t, err)
+    stay = quiet.decode(np.array([a]), quiet.intra_transition(np.array([a]), z[:1], rng))
+    assert pose_distance(quiet.spec, stay, Y_b[:1])[0, 0] > 3 * pose_distance(
+        quiet.spec, quiet.decode(np.array([b]), quiet.intra_transition(
+            np.array([b]), new_z[:1], rng)), Y_b[:1])[0, 0]
 
 
-def test_switching_lands_on_the_nearest_training_point(graph):
+def test_switching_uses_the_graph_landing_rule_and_links(graph):
     sw = SwitchingGPDM.from_graph(graph, switch_probability=0.3)
     sw = SwitchingGPDM(sw.spec, sw.gpdms, sw.segments, sw.segment_space,
                        replace(sw.settings, landing_noise=0.0))
+    c = sw.continuation
+    inside = np.flatnonzero(c.end_target < 0)
     n = 3000
     rng = np.random.default_rng(4)
-    space = np.zeros(n, dtype=np.int64)
-    z = graph.gpdms[0].Z_[rng.integers(0, 90, n)]
-    poses = sw.decode(space, z)
-    new_space, new_z, counts = sw.inter_transition(space, z, poses, rng)
-    moved = np.flatnonzero(new_space != 0)
-    assert abs(len(moved) / n - 0.3) < 0.04
-    # Uniform over the other spaces.
-    share = np.bincount(new_space[moved], minlength=sw.n_spaces)[1:] / len(moved)
-    assert np.all(np.abs(share - 1 / (sw.n_spaces - 1)) < 0.06)
-    for p in moved[:20]:
-        g = sw.gpdms[new_space[p]]
-        nearest = np.argmin(pose_distance(sw.spec, poses[p:p + 1], g.Y_)[0])
-        assert np.array_equal(new_z[p], g.Z_[nearest])
+    g = inside[rng.integers(0, len(inside), n)]
+    space, z = c.timeline.space[g], c.Z[g]
+    new_space, new_z, counts = sw.inter_transition(space, z, sw.decode(space, z), rng)
+    moved = np.flatnonzero(new_space != space)
+    # Constant rate: 30 % of each space's particles, rounded (systematic selection).
+    for k in range(sw.n_spaces):
+        mine = space == k
+        assert abs((new_space[mine] != k).sum() - 0.3 * mine.sum()) <= 1
+    # Uniform over the other spaces, whatever the state.
+    from_0 = moved[space[moved] == 0]
+    share = np.bincount(new_space[from_0], minlength=sw.n_spaces)[1:] / len(from_0)
+    assert np.all(np.abs(share - 1 / (sw.n_spaces - 1)) < 0.08)
+    for p in moved[:30]:
+        target = c.best_in_space[g[p], new_space[p]]
+        assert np.allclose(new_z[p], c.landing[target])
     assert counts.sum() == len(moved)
+    # At a segment's end the switching baseline goes on through the link, as the graph does.
+    a, b = graph.links[0]
+    last = np.flatnonzero(c.timeline.space == a)[-1]
+    s2, _, _ = sw.inter_transition(np.full(10, a), np.repeat(c.Z[last:last + 1], 10, axis=0),
+                                   np.zeros((10, sw.spec.dim)), rng)
+    assert np.all(s2 == b)
 
 
 def test_single_gpdm_never_jumps(single):
@@ -174,9 +214,12 @@ def test_initial_particles_follow_eqs_11_to_14(graph, data):
     # Eq. 11: under the mean distance and a local minimum along time.
     dist = pose_distance(graph.spec, pose[None], graph.training_poses())[0]
     assert np.all(dist[seeds] < dist.mean())
-    # Eq. 12-13: nearer seeds weigh more.
+    # Eq. 12-13: nearer seeds weigh more, clearly so.
     order = np.argsort(dist[seeds])
     assert np.all(np.diff(p[order]) <= 1e-12)
+    spread = dist[seeds].max() - dist[seeds].min()
+    assert p.max() / p.min() >= np.exp(spread / (0.5 * dist[seeds].mean())) * (1 - 1e-9)
+    assert p.max() / p.min() > 3
     # The frame itself is a seed (distance 0).
     assert int(np.argmin(dist)) in seeds.tolist()
     space, z = graph.initial_particles(pose, 1000, np.random.default_rng(5))

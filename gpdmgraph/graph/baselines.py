@@ -1,7 +1,7 @@
 """The paper's two baselines on the same footing as the graph, and the method -> model choice.
 
-* :class:`SwitchingGPDM`: the graph's spaces, a constant switching probability per frame (Chen
-  et al. 2009, as the paper's baseline).
+* :class:`SwitchingGPDM`: the graph's spaces, links and landing rule, a constant switching
+  probability per frame (Chen et al. 2009, as the paper's baseline).
 * :class:`SingleGPDM`: one GPDM on all training data, no inter-transitions.
 """
 
@@ -12,16 +12,21 @@ from dataclasses import replace
 import numpy as np
 
 from gpdmgraph.errors import InputError
+from gpdmgraph.graph.continuation import systematic_select
 from gpdmgraph.graph.gpdm_graph import GPDMGraph
 from gpdmgraph.graph.spaces import LatentSpaces
 
 
 class SwitchingGPDM(LatentSpaces):
-    """The switching baseline: the graph's spaces, a constant switching probability.
+    """The switching baseline: the graph's spaces, links and landing rule; a constant switching
+    probability (Chen et al. 2009, as the paper's baseline).
 
-    Each frame each particle switches with probability ``switch_probability`` (whatever its
-    state) to a uniformly chosen other space, landing on the training latent point of that space
-    whose pose is nearest (Eq. 8) its current pose, plus the same landing noise as the graph.
+    At its space's last frame a particle goes on exactly as in the graph (through the link, or
+    at a sequence's end to its best match elsewhere). Elsewhere each particle switches with
+    probability ``switch_probability`` whatever its state (how many per space: that probability
+    times the space's particle count, rounded, as in the graph) to a uniformly chosen other
+    space, landing on the frame there that best continues its motion (the graph's landing rule,
+    over the whole space since no candidate says where), keeping its offset.
     """
 
     method = "switching"
@@ -36,33 +41,39 @@ class SwitchingGPDM(LatentSpaces):
             settings = replace(settings, switch_probability=float(switch_probability))
         return cls(graph.spec, graph.gpdms, graph.segments, graph.segment_space, settings)
 
-    def jump_probability(self, space: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """(P,) the constant switching probability (0 with one space)."""
-        p = self.settings.switch_probability if self.n_spaces > 1 else 0.0
-        return np.full(len(np.asarray(space)), p)
+    def jump_probability(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(P,) the constant switching probability (0 with one space), ``link_rate`` at a
+        space's last frame."""
+        space = np.asarray(space, dtype=np.int64)
+        if self.n_spaces == 1:
+            return np.zeros(len(space))
+        g = self.continuation.phase(space, np.atleast_2d(z))
+        return np.where(self.continuation.end_target[g] >= 0, self.settings.link_rate,
+                        self.settings.switch_probability)
 
     def inter_transition(
         self, space: np.ndarray, z: np.ndarray, poses: np.ndarray, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s, cont = self.settings, self.continuation
         space = np.asarray(space, dtype=np.int64)
-        new_space, new_z = space.copy(), np.array(z, dtype=float, copy=True)
+        z = np.asarray(z, dtype=float)
+        new_space, new_z = space.copy(), z.copy()
         K = self.n_spaces
         counts = np.zeros((K, K), dtype=np.int64)
         if K == 1:
             return new_space, new_z, counts
-        jumpers = np.flatnonzero(rng.random(len(space)) < self.settings.switch_probability)
-        dest = (space[jumpers] + rng.integers(1, K, size=len(jumpers))) % K
-        pq = self.spec.joint_quaternions(np.atleast_2d(poses)[jumpers])
-        land = np.empty((len(jumpers), self.latent_dim))
-        for k in range(K):
-            m = dest == k
-            if np.any(m):
-                frames = np.flatnonzero(self._space_of == k)
-                nearest = np.argmin(self._distances(self._quats[frames], pq[m]), axis=1)
-                land[m] = self._Z[frames[nearest]]
-        new_space[jumpers] = dest
-        new_z[jumpers] = self._land(dest, land, rng)
-        np.add.at(counts, (space[jumpers], dest), 1)
+        g = cont.phase(space, z)
+        end = cont.end_target[g]
+        at_end = end >= 0
+        leave_p = np.where(at_end, s.link_rate, s.switch_probability)
+        leave = np.flatnonzero(systematic_select(space, leave_p, rng))
+        if len(leave) == 0:
+            return new_space, new_z, counts
+        other = (space[leave] + rng.integers(1, K, size=len(leave))) % K
+        target = np.where(at_end[leave], end[leave], cont.best_in_space[g[leave], other])
+        dest, landed = cont.land(g[leave], target, z[leave], s.landing_noise, rng)
+        new_space[leave], new_z[leave] = dest, landed
+        np.add.at(counts, (space[leave], dest), 1)
         return new_space, new_z, counts
 
 

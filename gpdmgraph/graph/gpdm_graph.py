@@ -1,49 +1,44 @@
 """The GPDM graph (paper section 3): K GPDMs, the candidates b_i and the segment-end links.
 
-A particle whose pose is near (Eq. 8) a candidate b_i of another space jumps to b_i's latent
-point there with a probability that falls with the distance (Eq. 7); the end of each segment
-also links to the start of the next segment of the same training sequence, so a particle that
-reaches the end of a segment can go on.
+A particle whose motion matches (Eq. 8 over a few frames) the motion around a candidate b_i of
+another space jumps there with a probability that falls with the match cost (Eq. 7); it lands
+where the motion goes on and keeps its own offset (``gpdmgraph.graph.continuation``). At its
+space's last frame a particle goes on through the link to the next segment (or, at a training
+sequence's end, to its best match in another space).
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from gpdmgraph.errors import FitError
 from gpdmgraph.gp import GPDM
+from gpdmgraph.graph.continuation import systematic_select
 from gpdmgraph.graph.segment import Segment
 from gpdmgraph.graph.spaces import Candidates, LatentSpaces, TransitionSettings
 from gpdmgraph.motion.features import FeatureSpec
 
 
-@dataclass
-class _Exits:
-    """Every way out of a space: candidates first, then segment-end links."""
-
-    quats: np.ndarray  # (E, M, 4) trigger poses' joint quaternions
-    allowed: np.ndarray  # (K, E) bool, whether a particle in space k may take exit e
-    is_link: np.ndarray  # (E,) bool, a segment-end link (else a candidate)
-    to_space: np.ndarray  # (E,) destination space
-    to_latent: np.ndarray  # (E, d) destination latent point
-
-
-
 class GPDMGraph(LatentSpaces):
     """K GPDMs (one per segment), the candidates b_i and the segment-boundary links.
 
-    Exits from a space are the candidates of every other space and the link from the space's
-    segment end to the next segment of the same training sequence. Exit e is taken with
-    probability ``p_e = rate_e * exp(-dist_e / jump_scale)`` when the particle's pose is within
-    ``jump_threshold`` of e's trigger pose (the candidate's pose; for a link, the segment's last
-    training pose), else 0 (Eq. 7). A particle leaves with probability ``1 - prod_e (1 - p_e)`` and
-    then takes exit e with probability ``p_e / sum p``; so the expected number of particles that
-    go through exit e is the sum of their p_e, which follows the distances as Eq. 14 does.
-    Jumpers land on the exit's latent point (the candidate's, or the next segment's first) plus
-    small noise.
+    Each frame (the paper's step 3), for a particle at phase g (its nearest training frame):
+
+    * at its space's last frame it goes on with probability ``link_rate`` through the link to the
+      next segment of its training sequence, or at a sequence's end to the best-matching frame
+      of any other space;
+    * elsewhere, each candidate b_i of another space offers an exit whose cost d_i is the best
+      match of the particle's frame among the ``landing_window`` frames around b_i, and whose
+      probability is ``jump_rate * exp(-d_i / jump_scale)`` when d_i < ``jump_threshold``
+      (Eq. 7). The particle leaves with the largest of these probabilities (nearby candidates do
+      not add up) and takes exit i with probability proportional to its own.
+
+    How many particles of a space leave is the sum of their probabilities, rounded (systematic
+    selection, as Eq. 14 sets particle counts from probabilities); which ones, by those
+    probabilities. A jumper lands on its best-matching frame's landing point, keeping its offset.
     """
 
     method = "graph"
@@ -61,64 +56,79 @@ class GPDMGraph(LatentSpaces):
             raise FitError(f"{len(gpdms)} GPDMs but {len(segments)} segments")
         self.candidates = candidates
         self.links = segment_links(segments)
-        self._exits = self._build_exits()
 
-    def _build_exits(self) -> _Exits:
-        K, c = self.n_spaces, self.candidates
-        link_from, link_to = self.links[:, 0], self.links[:, 1]
-        trigger = np.vstack([c.poses] + [self.gpdms[k].Y_[-1:] for k in link_from])
-        allowed = np.concatenate([c.space[None, :] != np.arange(K)[:, None],
-                                  link_from[None, :] == np.arange(K)[:, None]], axis=1)
-        to_latent = np.vstack([c.latent.reshape(-1, self.latent_dim)]
-                              + [self.gpdms[k].Z_[:1] for k in link_to])
-        return _Exits(
-            quats=self.spec.joint_quaternions(trigger.reshape(-1, self.spec.dim)),
-            allowed=allowed,
-            is_link=np.arange(len(c) + len(link_to)) >= len(c),
-            to_space=np.concatenate([c.space, link_to]).astype(np.int64),
-            to_latent=to_latent,
-        )
+    @functools.cached_property
+    def _exits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, I) for every phase frame and candidate: the best landing target near the
+        candidate (stacked frame index) and its match cost (inf within the candidate's own
+        space or where no target qualifies)."""
+        c, cont = self.candidates, self.continuation
+        starts = np.concatenate([[0], np.cumsum(self.frames_per_space)])
+        n, w = len(cont.timeline.space), self.settings.landing_window
+        target = np.zeros((n, len(c)), dtype=np.int64)
+        cost = np.full((n, len(c)), np.inf)
+        for i, (k, frame) in enumerate(zip(c.space, c.frame, strict=True)):
+            local = int(frame) - self.segments[k].first
+            lo, hi = starts[k] + max(0, local + 1 - w), starts[k] + min(
+                self.frames_per_space[k] - 1, local + 1 + w)
+            cols = np.arange(lo, hi + 1)
+            j = np.argmin(cont.cost[:, cols], axis=1)
+            target[:, i] = cols[j]
+            cost[:, i] = cont.cost[np.arange(n), cols[j]]
+            cost[cont.timeline.space == k, i] = np.inf
+        return target, cost
 
-    def candidate_distances(self, poses: np.ndarray) -> np.ndarray:
-        """(P, I) Eq. 8 distances of particle poses (P, D) to the candidates."""
-        pq = self.spec.joint_quaternions(np.atleast_2d(poses))
-        return self._distances(self._exits.quats[: len(self.candidates)], pq)
+    def exit_probabilities(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(P, I) probability of each candidate's exit for particles at latent z in ``space``
+        (0 at a space's last frame, where the particle goes on through its link instead)."""
+        s, cont = self.settings, self.continuation
+        g = cont.phase(np.asarray(space, dtype=np.int64), np.atleast_2d(z))
+        cost = self._exits[1][g]
+        p = np.where(cost < s.jump_threshold, s.jump_rate * np.exp(-cost / s.jump_scale), 0.0)
+        p[cont.end_target[g] >= 0] = 0.0
+        return p
 
-    def exit_probabilities(self, space: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """(P, E) probability of each exit (I candidates, then the links) for each particle."""
-        e, s = self._exits, self.settings
-        dist = self._distances(e.quats, self.spec.joint_quaternions(np.atleast_2d(poses)))
-        # rates from the settings as they are now, so a changed TransitionSettings takes effect
-        rate = np.where(e.is_link, s.link_rate, s.jump_rate)
-        p = rate * np.exp(-dist / s.jump_scale)
-        return np.where((dist < s.jump_threshold) & e.allowed[np.asarray(space)], p, 0.0)
-
-    def jump_probability(self, space: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """(P,) probability that each particle leaves its space this frame."""
-        return 1.0 - np.prod(1.0 - self.exit_probabilities(space, poses), axis=1)
+    def jump_probability(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(P,) probability that each particle (space, latent z) leaves its space this frame."""
+        space = np.asarray(space, dtype=np.int64)
+        g = self.continuation.phase(space, np.atleast_2d(z))
+        p = self.exit_probabilities(space, z).max(axis=1, initial=0.0)
+        return np.where(self.continuation.end_target[g] >= 0, self.settings.link_rate, p)
 
     def inter_transition(
         self, space: np.ndarray, z: np.ndarray, poses: np.ndarray, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Jumps by the particles' latent states (the poses are not needed: a particle's phase
+        frame stands for its pose)."""
+        s, cont = self.settings, self.continuation
         space = np.asarray(space, dtype=np.int64)
-        new_space, new_z = space.copy(), np.array(z, dtype=float, copy=True)
+        z = np.asarray(z, dtype=float)
+        new_space, new_z = space.copy(), z.copy()
         counts = np.zeros((self.n_spaces, self.n_spaces), dtype=np.int64)
-        if self._exits.is_link.size == 0:
+        if self.n_spaces == 1:
             return new_space, new_z, counts
-        p = self.exit_probabilities(space, poses)
-        leave = rng.random(len(space)) < 1.0 - np.prod(1.0 - p, axis=1)
-        jumpers = np.flatnonzero(leave)
-        if len(jumpers) == 0:
+        g = cont.phase(space, z)
+        end = cont.end_target[g]
+        at_end = end >= 0
+        targets, costs = self._exits
+        cost = costs[g]
+        p = np.where(cost < s.jump_threshold, s.jump_rate * np.exp(-cost / s.jump_scale), 0.0)
+        p[at_end] = 0.0
+        leave_p = np.where(at_end, s.link_rate, p.max(axis=1, initial=0.0))
+        leave = np.flatnonzero(systematic_select(space, leave_p, rng))
+        if len(leave) == 0:
             return new_space, new_z, counts
-        cum = np.cumsum(p[jumpers], axis=1)
-        pick = rng.random(len(jumpers)) * cum[:, -1]
-        exit_ = np.minimum((cum <= pick[:, None]).sum(axis=1), cum.shape[1] - 1)
-        dest = self._exits.to_space[exit_]
-        new_space[jumpers] = dest
-        new_z[jumpers] = self._land(dest, self._exits.to_latent[exit_], rng)
-        np.add.at(counts, (space[jumpers], dest), 1)
+        target = end[leave]
+        free = ~at_end[leave]
+        if np.any(free) and p.shape[1]:
+            cum = np.cumsum(p[leave[free]], axis=1)
+            pick = rng.random(int(free.sum())) * cum[:, -1]
+            exit_ = np.minimum((cum <= pick[:, None]).sum(axis=1), cum.shape[1] - 1)
+            target[free] = targets[g[leave[free]], exit_]
+        dest, landed = cont.land(g[leave], target, z[leave], s.landing_noise, rng)
+        new_space[leave], new_z[leave] = dest, landed
+        np.add.at(counts, (space[leave], dest), 1)
         return new_space, new_z, counts
-
 
 
 def segment_links(segments: Sequence[Segment]) -> np.ndarray:

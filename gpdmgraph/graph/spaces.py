@@ -10,6 +10,7 @@ generator passed in.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,9 +18,10 @@ import numpy as np
 from gpdmgraph.errors import FitError
 from gpdmgraph.gp import GPDM
 from gpdmgraph.graph import seeding
+from gpdmgraph.graph.continuation import Continuation, build_timeline
 from gpdmgraph.graph.segment import Segment
 from gpdmgraph.motion.distance import joint_weights, paired_distance, quat_distance
-from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.motion.features import ROOT_TERMS, FeatureSpec
 from gpdmgraph.motion.skeleton import marker_error
 
 
@@ -27,23 +29,24 @@ from gpdmgraph.motion.skeleton import marker_error
 class TransitionSettings:
     """How particles move within and between spaces; saved with the model.
 
-    Distances are Eq. 8 values (see ``gpdmgraph.motion.distance``). On walking, a candidate's
-    pose is 0.005-0.05 from the same gait phase in other cycles and 0.7-1.0 from the opposite
-    phase; a pose mid-way between two candidates is about 0.15-0.3 from the nearest one.
+    Distances are Eq. 8 values (see ``gpdmgraph.motion.distance``), here averaged over a few
+    frames around both poses (``match_window``, see ``gpdmgraph.graph.continuation``). On walking,
+    a pose is 0.005-0.05 from the same gait phase in other cycles and 0.7-1.0 from the opposite
+    phase.
     """
 
     jump_threshold: float = 0.1
-    """A particle is near a candidate (or a segment end) when its pose is closer than this."""
+    """A particle can take a candidate's exit when its match there costs less than this."""
 
     jump_scale: float = 0.03
-    """tau of Eq. 7: the jump probability to an exit at distance d is rate * exp(-d / tau)."""
+    """tau of Eq. 7: the jump probability at match cost d is rate * exp(-d / tau)."""
 
     jump_rate: float = 0.3
-    """Jump probability to a candidate whose pose equals the particle's."""
+    """Jump probability to a candidate that matches the particle's frame exactly."""
 
-    link_rate: float = 0.9
-    """Probability at distance 0 of continuing from a segment's last frame into the next segment
-    (a segment's own dynamics have nowhere to go after its last frame)."""
+    link_rate: float = 1.0
+    """Probability that a particle at its space's last frame goes on through the link (or, at a
+    training sequence's end, to the best match elsewhere); below 1 some stay and slow down."""
 
     landing_noise: float = 0.05
     """Std of the noise added to a landing latent point, as a fraction of the destination
@@ -57,6 +60,19 @@ class TransitionSettings:
 
     switch_probability: float = 0.1
     """Per-frame switching probability of the switching baseline."""
+
+    match_window: int = 2
+    """Frames on each side over which two frames' poses are compared (their motion matched)."""
+
+    landing_window: int = 5
+    """A candidate's exit lands on the best match among this many frames on each side of it."""
+
+    match_height_mm: float = 30.0
+    """A pelvis-height difference of this many mm costs as much as Eq. 8 distance 1 in a match
+    (squared), so that a jump keeps the body's height."""
+
+    seed_temperature: float = 0.5
+    """Eq. 12's scale as a fraction of the mean seed distance: q(c) = exp(-d_c / (t * mean d))."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +162,8 @@ class LatentSpaces:
         :func:`gpdmgraph.graph.seeding.seed_weights`."""
         q0 = self.spec.joint_quaternions(np.asarray(pose, dtype=float).reshape(1, -1))
         dist = self._distances(self._quats, q0)[0]
-        return seeding.seed_weights(dist, self._seq_first, self._seq_last)
+        return seeding.seed_weights(dist, self._seq_first, self._seq_last,
+                                    self.settings.seed_temperature)
 
     def initial_particles(
         self, pose: np.ndarray, n: int, rng: np.random.Generator
@@ -185,8 +202,12 @@ class LatentSpaces:
                 out[m] = g.pose_mean(z[m])
         return out
 
-    def _land(self, space: np.ndarray, z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Landing points z (n, d) plus landing noise scaled by each destination's spread."""
-        noise = self.settings.landing_noise * self._spread[space][:, None]
-        return z + noise * rng.standard_normal(z.shape)
-
+    @functools.cached_property
+    def continuation(self) -> Continuation:
+        """The landing tables of these spaces (built on first use, with the settings' windows
+        as they are then)."""
+        timeline = build_timeline(self.frames_per_space, self.segments, self.segment_space)
+        heights = self.training_poses()[:, self.spec.dim - len(ROOT_TERMS)]
+        return Continuation(self.gpdms, self._Z, self._quats, self._weights, heights, timeline,
+                            self._spread, self.settings.match_window,
+                            self.settings.match_height_mm)

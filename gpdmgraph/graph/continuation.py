@@ -1,0 +1,209 @@
+"""Where a particle goes on: the training timeline, the windowed pose match, the landing rule.
+
+Shared by the GPDM graph and the switching baseline, so that the two differ only in *when* a
+particle jumps (issue #12). Everything here is computed once per model from its training frames;
+at tracking time a jump costs table look-ups and one nearest-neighbour query per space.
+
+* **Phase.** A particle's phase is the training frame g nearest its latent point in its own
+  space (a k-d tree per space); its *offset* is ``z - Z[g]``.
+* **Match.** ``W[g, h]`` is the Eq. 8 distance of training frames g and h, plus a pelvis-height
+  term, averaged over the frames ``-window..window`` around both (along each one's own training
+  sequence): two frames match when their poses, heights *and their motion* agree, as in motion
+  graphs.
+* **Targets.** A jump from phase g *to target n* puts the particle where the dynamics take it to
+  training frame n at the next intra-transition: on ``Z[prev(n)]`` when n's predecessor lies in
+  n's space, else (n opens its space) on the space's *virtual predecessor*, the latent point the
+  space's mean dynamics carry to its first frame. The cost of target n is ``W[g, prev(n)]``: the
+  particle's own frame against the frame before n. So a particle at a segment's last frame that
+  follows the link lands where it reaches the next segment's first frame, and one that follows
+  the training trajectory through the link reproduces the training poses frame by frame.
+* **Landing** keeps the particle's offset, scaled by the ratio of the two spaces' latent spreads.
+* **Ends.** At its space's last frame a particle goes on: through the link to the next segment of
+  its training sequence, or, at the end of a sequence, to the best-matching target of any other
+  space (its motion's continuation elsewhere in the training data). No particle freezes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+
+from gpdmgraph.motion.distance import quat_distance
+
+ROW_BLOCK = 128
+"""Rows of the frame-distance matrix computed at once (bounds the (rows, N, M) temporary)."""
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """The stacked training frames (the order of ``LatentSpaces``) in training-sequence time."""
+
+    space: np.ndarray
+    """(N,) latent space of each frame."""
+    next: np.ndarray
+    """(N,) the following frame of the same training sequence, -1 at its end."""
+    prev: np.ndarray
+    """(N,) the frame before, -1 at a sequence's start."""
+
+    def shifted(self, offset: int) -> np.ndarray:
+        """(N,) the frame ``offset`` steps on (back when negative) along the sequence, or -1."""
+        idx = np.arange(len(self.space))
+        step = self.next if offset > 0 else self.prev
+        for _ in range(abs(offset)):
+            idx = np.where(idx >= 0, step[np.maximum(idx, 0)], -1)
+        return idx
+
+
+def build_timeline(frames_per_space: list[int], segments: list, segment_space: np.ndarray
+                   ) -> Timeline:
+    """The training-time order of the stacked frames: space k's frames are its segments' frames,
+    in the order the segments are listed."""
+    n = int(sum(frames_per_space))
+    seq, t = np.empty(n, np.int64), np.empty(n, np.int64)
+    offset = 0
+    for k, count in enumerate(frames_per_space):
+        mine = [s for s, sk in zip(segments, segment_space, strict=True) if sk == k]
+        start = offset
+        for s in mine:
+            seq[offset:offset + s.n_frames] = s.sequence
+            t[offset:offset + s.n_frames] = np.arange(s.first, s.last + 1)
+            offset += s.n_frames
+        if offset - start != count:
+            raise ValueError(f"space {k} has {count} frames, its segments {offset - start}")
+    where = {(int(a), int(b)): i for i, (a, b) in enumerate(zip(seq, t, strict=True))}
+    nxt = np.array([where.get((int(a), int(b) + 1), -1) for a, b in zip(seq, t, strict=True)])
+    prv = np.array([where.get((int(a), int(b) - 1), -1) for a, b in zip(seq, t, strict=True)])
+    space = np.concatenate([np.full(c, k) for k, c in enumerate(frames_per_space)])
+    return Timeline(space.astype(np.int64), nxt.astype(np.int64), prv.astype(np.int64))
+
+
+def windowed_distances(quats: np.ndarray, weights: np.ndarray, heights: np.ndarray,
+                       timeline: Timeline, window: int, height_mm: float) -> np.ndarray:
+    """(N, N) ``W``: Eq. 8 between frames plus ``(height difference / height_mm)**2`` of their
+    decoded pelvis heights (Eq. 8 has no root height, and a jump must not move the body up or
+    down), averaged over the ``2 window + 1`` frames around both (offsets where either sequence
+    has no frame are left out)."""
+    n = len(quats)
+    D = np.empty((n, n))
+    for a in range(0, n, ROW_BLOCK):
+        D[a:a + ROW_BLOCK] = quat_distance(quats[a:a + ROW_BLOCK], quats, weights)
+    if height_mm > 0:
+        D += ((heights[:, None] - heights[None, :]) / height_mm) ** 2
+    total, count = np.zeros((n, n)), np.zeros((n, n))
+    for offset in range(-window, window + 1):
+        idx = timeline.shifted(offset) if offset else np.arange(n)
+        ok = idx >= 0
+        sel = np.ix_(np.flatnonzero(ok), np.flatnonzero(ok))
+        total[sel] += D[np.ix_(idx[ok], idx[ok])]
+        count[sel] += 1
+    return total / np.maximum(count, 1)
+
+
+def virtual_predecessor(gpdm) -> np.ndarray:
+    """(d,) the latent point the GPDM's mean dynamics carry to its first training point: where a
+    particle lands so that its next intra-transition reaches the space's first frame."""
+    Z = gpdm.Z_
+    target = Z[0]
+    start = 2 * Z[0] - Z[1] if len(Z) > 1 else Z[0]
+    fit = least_squares(lambda z: gpdm.predict_next(z[None])[0][0] - target, start,
+                        xtol=1e-10, ftol=1e-10, max_nfev=200)
+    return fit.x
+
+
+class Continuation:
+    """The landing tables of one model's spaces (see the module docstring)."""
+
+    def __init__(self, gpdms: list, Z: np.ndarray, quats: np.ndarray, weights: np.ndarray,
+                 heights: np.ndarray, timeline: Timeline, spread: np.ndarray, window: int,
+                 height_mm: float) -> None:
+        self.timeline = timeline
+        self.n_spaces = len(gpdms)
+        self.Z = Z
+        self.spread = spread
+        self.W = windowed_distances(quats, weights, heights, timeline, window, height_mm)
+        tl = timeline
+        starts = np.concatenate([[0], np.cumsum([len(g.Z_) for g in gpdms])])
+        self._starts = starts
+        self._trees = [cKDTree(Z[starts[k]:starts[k + 1]]) for k in range(self.n_spaces)]
+        vpred = np.stack([virtual_predecessor(g) for g in gpdms])
+        # Target n: land on Z[prev(n)] when prev(n) is in n's space, else on its space's virtual
+        # predecessor; a target needs a predecessor to be matched against.
+        self.target_ok = tl.prev >= 0
+        inside = self.target_ok & (tl.space[np.maximum(tl.prev, 0)] == tl.space)
+        self.landing = np.where(inside[:, None], Z[np.maximum(tl.prev, 0)], vpred[tl.space])
+        # cost[g, n] = W[g, prev(n)]: particle phase g going on to target n.
+        self.cost = np.where(self.target_ok[None, :], self.W[:, np.maximum(tl.prev, 0)], np.inf)
+        self.end_target = self._end_targets()
+        self.best_in_space, self.best_in_space_cost = self._best_per_space()
+
+    def _end_targets(self) -> np.ndarray:
+        """(N,) where a particle at each frame must go on (-1 inside its space): the next frame
+        of its sequence when that lies in another space (a link), else at a sequence's end the
+        best-matching target in any other space (-1 if the model has one space)."""
+        tl = self.timeline
+        n = len(tl.space)
+        out = np.full(n, -1, dtype=np.int64)
+        nxt = tl.next
+        link = (nxt >= 0) & (tl.space[np.maximum(nxt, 0)] != tl.space)
+        out[link] = nxt[link]
+        ends = np.flatnonzero(nxt < 0)
+        if self.n_spaces > 1 and len(ends):
+            cost = np.where(tl.space[None, :] != tl.space[ends][:, None], self.cost[ends], np.inf)
+            out[ends] = np.argmin(cost, axis=1)
+        return out
+
+    def _best_per_space(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, K) the best target in each space for each phase frame, and its cost."""
+        n, K = len(self.timeline.space), self.n_spaces
+        best = np.zeros((n, K), dtype=np.int64)
+        cost = np.full((n, K), np.inf)
+        for k in range(K):
+            cols = np.flatnonzero((self.timeline.space == k) & self.target_ok)
+            if len(cols):
+                j = np.argmin(self.cost[:, cols], axis=1)
+                best[:, k] = cols[j]
+                cost[:, k] = self.cost[np.arange(n), cols[j]]
+        return best, cost
+
+    def phase(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(P,) each particle's nearest training frame (stacked index) in its own space."""
+        out = np.empty(len(space), dtype=np.int64)
+        for k in np.unique(space):
+            m = space == k
+            out[m] = self._trees[k].query(z[m])[1] + self._starts[k]
+        return out
+
+    def land(self, phase: np.ndarray, target: np.ndarray, z: np.ndarray, noise: float,
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Spaces and latent points of particles (phase g, latent z) jumping to targets n: the
+        landing point of n plus the particle's offset ``z - Z[g]`` scaled by the ratio of the
+        spaces' spreads, plus Gaussian noise of std ``noise`` x the destination's spread."""
+        src = self.timeline.space[phase]
+        dest = self.timeline.space[target]
+        scale = (self.spread[dest] / self.spread[src])[:, None]
+        landed = self.landing[target] + scale * (z - self.Z[phase])
+        if noise > 0:
+            landed = landed + noise * self.spread[dest][:, None] * rng.standard_normal(z.shape)
+        return dest, landed
+
+
+def systematic_select(groups: np.ndarray, p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(P,) bool: particle i selected with probability ``p[i]`` (<= 1), and in each group the
+    number selected is the group's sum of p rounded down or up (Eq. 14: counts follow the
+    probabilities and the particle counts, not independent coin flips)."""
+    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
+    order = np.argsort(groups, kind="stable")
+    g, q = groups[order], p[order]
+    cum = np.cumsum(q)
+    first = np.r_[True, g[1:] != g[:-1]]
+    base = np.maximum.accumulate(np.where(first, cum - q, 0.0))
+    u = rng.random(len(g))
+    u = u[np.maximum.accumulate(np.where(first, np.arange(len(g)), 0))]
+    hi = np.floor(cum - base + u)
+    lo = np.floor(cum - q - base + u)
+    out = np.zeros(len(p), dtype=bool)
+    out[order] = hi > lo
+    return out

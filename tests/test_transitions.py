@@ -1,0 +1,97 @@
+"""Inter-transitions that keep the motion going: timeline, selection, no freezing, root height."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gpdmgraph.graph import GPDMGraph, SwitchingGPDM, learn_graph
+from gpdmgraph.graph.continuation import build_timeline, systematic_select
+from gpdmgraph.graph.segment import Segment, SegmentSettings
+from gpdmgraph.motion.features import FeatureSpec
+
+
+@pytest.fixture(scope="module")
+def graph(walk60, walk60_b) -> GPDMGraph:
+    spec = FeatureSpec.fit([walk60, walk60_b])
+    g = learn_graph(spec, [spec.encode(walk60), spec.encode(walk60_b)],
+                    SegmentSettings(max_iter=30))
+    return GPDMGraph(g.spec, g.gpdms, g.segments, g.candidates,
+                     replace(g.settings, landing_noise=0.0, dynamics_noise=0.0))
+
+
+def test_timeline_follows_each_training_sequence_across_segments():
+    segments = [Segment(0, 0, 4), Segment(1, 0, 2), Segment(0, 5, 7)]
+    tl = build_timeline([5, 3, 3], segments, np.arange(3))
+    # Sequence 0 runs through spaces 0 then 2; sequence 1 is space 1 alone.
+    assert tl.next.tolist() == [1, 2, 3, 4, 8, 6, 7, -1, 9, 10, -1]
+    assert tl.prev.tolist() == [-1, 0, 1, 2, 3, -1, 5, 6, 4, 8, 9]
+    assert tl.shifted(2).tolist() == [2, 3, 4, 8, 9, 7, -1, -1, 10, -1, -1]
+    with pytest.raises(ValueError, match="space 0"):
+        build_timeline([4, 3, 3], segments, np.arange(3))
+
+
+def test_systematic_selection_counts_follow_the_probabilities():
+    rng = np.random.default_rng(0)
+    groups = rng.integers(0, 4, 5000)
+    p = rng.random(5000) * 0.4
+    chosen = systematic_select(groups, p, rng)
+    for k in range(4):
+        total = p[groups == k].sum()
+        assert np.floor(total) <= chosen[groups == k].sum() <= np.ceil(total)
+    # Each particle is chosen with its own probability (over many draws).
+    p_small = np.array([0.1, 0.5, 0.9, 0.0, 1.0])
+    hits = np.mean([systematic_select(np.zeros(5, np.int64), p_small, rng)
+                    for _ in range(4000)], axis=0)
+    np.testing.assert_allclose(hits, p_small, atol=0.03)
+
+
+def _free_run(model, frames: int, rng: np.random.Generator):
+    """Every training frame as a particle, moved ``frames`` frames with the model's inter- and
+    (noise-free) intra-transitions; per step, each particle's in-space latent speed relative to
+    its space's training speed (NaN where it jumped)."""
+    space = np.concatenate([np.full(len(g.Z_), k) for k, g in enumerate(model.gpdms)])
+    z = np.vstack([g.Z_ for g in model.gpdms])
+    speed = np.array([np.linalg.norm(np.diff(g.Z_, axis=0), axis=1).mean()
+                      for g in model.gpdms])
+    ratios = []
+    for _ in range(frames):
+        s2, z2, _ = model.inter_transition(space, z, model.decode(space, z), rng)
+        z3 = model.intra_transition(s2, z2, rng)
+        ratios.append(np.where(s2 == space, np.linalg.norm(z3 - z, axis=1) / speed[space],
+                               np.nan))
+        space, z = s2, z3
+    return np.array(ratios)
+
+
+@pytest.mark.parametrize("method", ["graph", "switching"])
+def test_no_particle_freezes(graph, method):
+    model = graph if method == "graph" else SwitchingGPDM.from_graph(graph)
+    ratios = _free_run(model, 120, np.random.default_rng(5))
+    slow = ratios[np.isfinite(ratios)] < 0.2
+    assert slow.mean() < 0.01
+    assert np.mean(ratios[-1][np.isfinite(ratios[-1])] < 0.2) < 0.01
+    # Without inter-transitions the spaces' own dynamics do freeze past their ends.
+    frozen = GPDMGraph(graph.spec, graph.gpdms, graph.segments, graph.candidates,
+                       replace(graph.settings, jump_rate=0.0, link_rate=0.0))
+    still = _free_run(frozen, 120, np.random.default_rng(5))
+    assert np.mean(still[-1] < 0.2) > 0.2
+
+
+def test_root_height_and_tilt_stay_continuous_across_jumps(graph):
+    c = graph.continuation
+    inside = np.flatnonzero((c.end_target < 0) & (c.timeline.next >= 0))
+    rng = np.random.default_rng(6)
+    space, z = c.timeline.space[inside], c.Z[inside]
+    new_space, new_z, _ = graph.inter_transition(space, z, graph.decode(space, z), rng)
+    moved = np.flatnonzero(new_space != space)
+    assert len(moved) > 5
+    jump = graph.decode(new_space[moved], graph.intra_transition(new_space[moved],
+                                                                 new_z[moved], rng))
+    stay = graph.decode(space[moved], graph.intra_transition(space[moved], z[moved], rng))
+    height = np.abs(jump[:, -6] - stay[:, -6])
+    tilt = np.degrees(np.abs(jump[:, -5:-3] - stay[:, -5:-3]))
+    assert height.mean() < 5.0 and height.max() < 20.0
+    assert tilt.mean() < 3.0
