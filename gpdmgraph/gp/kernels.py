@@ -74,28 +74,34 @@ def _cross_rbf(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear:
 class Parts(NamedTuple):
     """What a training covariance's gradient reuses from building it."""
 
-    P: np.ndarray
-    """X X^T (N,N)."""
     x2: np.ndarray
-    """Squared norms of X's rows (N,), so |x_i - x_j|^2 = x2_i + x2_j - 2 P_ij."""
+    """Squared norms of X's rows (N,), so |x_i - x_j|^2 = x2_i + x2_j - 2 x_i.x_j."""
     E: np.ndarray
-    """The RBF part: exp(-gamma/2 |x_i - x_j|^2), times the signal variance a1 (dynamics)."""
+    """The RBF part: scale * exp(-gamma/2 |x_i - x_j|^2) (scale: a1 for the dynamics, else 1)."""
 
 
 def _rbf_parts(X: np.ndarray, gamma: float, scale: float, buffers: Buffers) -> Parts:
-    """X X^T, row norms and scale * exp(-gamma/2 |x_i - x_j|^2), in ``buffers``' arrays."""
-    n = len(X)
-    P = np.matmul(X, X.T, out=buffers.get("P", (n, n)))
-    x2 = P.diagonal().copy()
-    E = np.multiply(P, gamma, out=buffers.get("E", (n, n)))
+    """Row norms and scale * exp(-gamma/2 |x_i - x_j|^2), in ``buffers``' arrays.
+
+    The exponent comes out of one matrix product of augmented points:
+    [gamma x_i, -h_i + log scale, -1] . [x_j, 1, h_j] = log scale - gamma/2 |x_i - x_j|^2 with
+    h = gamma/2 |x|^2, so building E takes three passes over the (N,N) array.
+    """
+    n, d = X.shape
+    x2 = np.einsum("ij,ij->i", X, X)
     half = (0.5 * gamma) * x2
-    E -= half[:, None]
-    E -= half[None, :]
-    np.clip(E, EXP_FLOOR, 0.0, out=E)
+    left = np.empty((n, d + 2))
+    left[:, :d] = gamma * X
+    left[:, d] = np.log(scale) - half
+    left[:, d + 1] = -1.0
+    right = np.empty((n, d + 2))
+    right[:, :d] = X
+    right[:, d] = 1.0
+    right[:, d + 1] = half
+    E = np.matmul(left, right.T, out=buffers.get("E", (n, n)))
+    np.clip(E, EXP_FLOOR, np.log(scale), out=E)
     np.exp(E, out=E)
-    if scale != 1.0:
-        E *= scale
-    return Parts(P, x2, E)
+    return Parts(x2, E)
 
 
 def rbf_white(X: np.ndarray, log_beta: np.ndarray, X2: np.ndarray | None = None) -> np.ndarray:
@@ -126,16 +132,21 @@ def _rbf_grad(X: np.ndarray, M: np.ndarray, gamma: float, parts: Parts) -> tuple
                                                                                   float]:
     """dL/dX and dL/dlog gamma of L = sum(G * E), E = exp(-gamma/2 R(X)), given M = G * E.
 
-    Any square G: row and column sums both enter. sum(M * R) comes from the Gram matrix,
-    sum_ij M_ij (x2_i + x2_j - 2 P_ij), so no distance matrix is kept.
+    Any square G: row and column sums both enter. Two passes over M (products with [X, 1]
+    give M X and the row sums together); sum(M * R) = sum_ij M_ij (x2_i + x2_j - 2 x_i.x_j)
+    comes from those, so no distance matrix is kept.
     """
-    rows = M.sum(axis=1)
-    rows += M.sum(axis=0)
-    dX = M @ X
-    dX += M.T @ X
+    n, d = X.shape
+    X1 = np.empty((n, d + 1))
+    X1[:, :d] = X
+    X1[:, d] = 1.0
+    MX1 = M @ X1
+    MtX1 = M.T @ X1
+    rows = MX1[:, d] + MtX1[:, d]
+    dX = MX1[:, :d] + MtX1[:, :d]
+    sum_mr = float(rows @ parts.x2) - 2.0 * np.vdot(MX1[:, :d], X)
     dX -= rows[:, None] * X
     dX *= gamma
-    sum_mr = float(rows @ parts.x2) - 2.0 * np.vdot(M, parts.P)
     return dX, -0.5 * gamma * sum_mr
 
 
@@ -176,7 +187,7 @@ def rbf_linear_white_parts(
     buffers = buffers or Buffers()
     a1, a2, a3, a4 = np.exp(log_alpha)
     parts = _rbf_parts(X, a2, a1, buffers)
-    K = np.multiply(parts.P, a3, out=buffers.get("K", parts.P.shape))
+    K = np.matmul(a3 * X, X.T, out=buffers.get("K", parts.E.shape))
     K += parts.E
     K.flat[::len(K) + 1] += 1.0 / a4 + JITTER
     return K, parts
