@@ -87,7 +87,8 @@ class GPDM:
     ``sequence_lengths_``, ``log_alpha_`` (4,) dynamics and ``log_beta_`` (2,) mapping
     log-hyperparameters, ``W_`` (D,) weights (of the standardised poses), ``mean_``/``scale_``
     (D,) the standardisation, ``objective_`` (negative log posterior), ``n_iter_``,
-    ``fit_seconds_``.
+    ``round_stops_`` (why each round ended: "stall", "budget", "converged" by L-BFGS's own
+    tolerances, "breakdown"), ``fit_seconds_``.
     """
 
     def __init__(
@@ -164,7 +165,7 @@ class GPDM:
         history: list[float] = []
 
         def on_iter(intermediate_result) -> None:
-            nonlocal total_iter
+            nonlocal total_iter, stalled
             total_iter += 1
             if self.callback is not None:
                 self.callback(min(total_iter, budget), budget)
@@ -172,18 +173,24 @@ class GPDM:
             history.append(f)
             if (len(history) > STALL_WINDOW
                     and history[-STALL_WINDOW - 1] - f < self.tol * max(1.0, abs(f))):
+                stalled = True
                 raise StopIteration
 
+        stops: list[str] = []
         for _ in range(int(self.n_rounds)):
             best.clear()
             history.clear()
+            stalled = False
             try:
                 res = minimize(fun, theta, jac=True, method="L-BFGS-B", bounds=bounds,
                                callback=on_iter,
                                options={"maxiter": int(self.max_iter), "ftol": 1e-12,
                                         "gtol": 1e-6, "maxcor": 20})
                 theta = res.x
+                stops.append("stall" if stalled else "budget" if res.status == 1
+                             else "converged")
             except _Breakdown:
+                stops.append("breakdown")
                 if "theta" not in best:
                     raise FitError("the GPDM objective broke down at the start (degenerate "
                                    "poses?)") from None
@@ -204,6 +211,7 @@ class GPDM:
         self.mean_, self.scale_ = mean, scale
         self.sequence_lengths_ = lengths
         self.n_iter_ = total_iter
+        self.round_stops_ = stops
         self.objective_ = objective.negative_log_posterior(
             self.Z_, Ys * w, self.log_beta_, self.log_alpha_, pairs, lam)[0] \
             + objective.weight_terms(w, n)
