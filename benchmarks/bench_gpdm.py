@@ -1,47 +1,173 @@
-"""GPDM speed: one fit on CMU 07_01 + 07_02 at 60 Hz against GPy's GPLVM, in one run.
+"""GPDM learning speed: our GPDM against GPy's GPLVM on the same poses, interleaved in one run.
 
-Prints: our fit time and iterations, GPy's GPLVM fit time on the same poses with the same latent
-dimension and iteration budget, their ratio; the time of one objective evaluation (value and all
-gradients) for N = 60, 120, 240, 480; prediction time for 1000 latent points. ``--plot PNG``
-also draws the learned 07_01 latent trajectory (docs/gpdm_walk_latent.png).
+Both models get the same standardised poses (CMU 07_01 + 07_02 at 60 Hz, N = 323, D = 62), the
+same latent dimension (d = 3), the same BLAS threads (one: our fit always runs on one) and the
+same optimiser (scipy's L-BFGS-B; GPy supplies its GPLVM's objective and gradient, with its own
+kernel RBF + bias and PCA initialisation). Printed:
 
-    python benchmarks/bench_gpdm.py [--plot docs/gpdm_walk_latent.png]
+* the library versions;
+* **same budget**: both given the same L-BFGS iteration budget (ours 3 rounds of ``max_iter``,
+  the W weights solved between rounds; GPy one run), ours once with its default stall rule
+  (a round ends when the objective stops falling) and once with it off (the whole budget
+  spent); repeated ``--repeats`` times, the three fits alternating, wall-clock (min / median)
+  and CPU time (``time.process_time``, min) for each, per iteration, and the ratios;
+* **own convergence**: ours with its default stall rule and a large budget; GPy with GPy's own
+  L-BFGS-B defaults (paramz: ``fmin_l_bfgs_b`` factr 1e7, pgtol 1e-5, m = 10) and a large budget;
+* for every fit of ours, the iterations, whether the stall rule stopped it, the objective and
+  the reconstruction error: mean 15-marker error (mm) of the mean prediction from each sequence's
+  first latent point against the training poses (``SingleGPDM.reconstruction_error_mm``), also
+  for 07_01 alone (the README's latent-space picture);
+* one objective-plus-gradient evaluation at N = 60 / 120 / 240 / 323 / 480 (min of 30);
+* the gesture v2 protocol's single GPDM (CMU 135_06 frames 1-720 at 60 Hz, the default fit of
+  ``gpdmgraph train 135_06 --frames 1:720 --fps 60 --method gpdm``), unless ``--no-gesture``.
 
-GPy is imported here only (``pip install GPy``, the ``bench`` extra).
+    python benchmarks/bench_gpdm.py [--repeats 3] [--no-gesture] [--plot docs/gpdm_walk_latent.png]
+
+GPy is imported here only (``pip install -e .[bench]``).
 """
 
 from __future__ import annotations
 
 import argparse
+import platform
 import time
+from collections.abc import Callable
 
 import numpy as np
+import scipy
+from scipy.optimize import minimize
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from gpdmgraph import datasets
 from gpdmgraph.gp import GPDM, objective
 from gpdmgraph.gp.gpdm import LOG_ALPHA_INIT, LOG_BETA_INIT, _dynamics_indices, _whitened_pca
+from gpdmgraph.gp.linalg import Buffers
 from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.motion.skeleton import marker_error
+
+BUDGET_ROUNDS = 3
+"""Our fit's rounds; the same budget is ``BUDGET_ROUNDS * max_iter`` iterations for GPy."""
 
 
-def walking_poses(names: tuple[str, ...]) -> tuple[FeatureSpec, list, list[np.ndarray]]:
+def walking_poses(names: tuple[str, ...]) -> tuple[FeatureSpec, list[np.ndarray]]:
+    """The feature spec and pose sequences of bundled motions at 60 Hz."""
     motions = [datasets.load(name, fps=60) for name in names]
     spec = FeatureSpec.fit(motions)
-    return spec, motions, [spec.encode(m) for m in motions]
+    return spec, [spec.encode(m) for m in motions]
 
 
-def per_evaluation_ms(Y: np.ndarray, repeats: int = 20) -> float:
-    """Milliseconds for one objective value with every gradient, at N = len(Y)."""
-    Ys = (Y - Y.mean(0)) / (Y.std(0) + 1e-12)
-    X = _whitened_pca(Ys, 3)
-    pairs = _dynamics_indices([len(Y)])
-    from threadpoolctl import threadpool_limits
+def reconstruction_mm(spec: FeatureSpec, model: GPDM) -> float:
+    """Mean 15-marker error (mm) of the mean-prediction reconstruction, both at one root."""
+    Y, R = model.Y_, model.reconstruct()
+    ground, heading = np.zeros((len(Y), 2)), np.zeros(len(Y))
+    return float(np.mean(marker_error(spec.markers(R, ground, heading),
+                                      spec.markers(Y, ground, heading))))
+
+
+def timed(run: Callable[[], object]) -> tuple[object, float, float]:
+    """``run()``'s result, wall-clock seconds and CPU seconds of this process."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = run()
+    return out, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def fit_ours(seqs: list[np.ndarray], max_iter: int, tol: float) -> GPDM:
+    return GPDM(latent_dim=3, max_iter=max_iter, n_rounds=BUDGET_ROUNDS, tol=tol, seed=0).fit(seqs)
+
+
+def fit_gpy(Ys: np.ndarray, options: dict) -> dict:
+    """GPy's GPLVM (d = 3) on standardised poses Ys by scipy's L-BFGS-B, one BLAS thread."""
+    import GPy
 
     with threadpool_limits(limits=1, user_api="blas"):
-        objective.negative_log_posterior(X, Ys, LOG_BETA_INIT, LOG_ALPHA_INIT, pairs)
-        start = time.perf_counter()
-        for _ in range(repeats):
-            objective.negative_log_posterior(X, Ys, LOG_BETA_INIT, LOG_ALPHA_INIT, pairs)
-    return (time.perf_counter() - start) / repeats * 1e3
+        model = GPy.models.GPLVM(Ys, 3)
+        res = minimize(model._objective_grads, model.optimizer_array.copy(), jac=True,
+                       method="L-BFGS-B", options=options)
+        model.optimizer_array = res.x
+    return {"nit": int(res.nit), "nfev": int(res.nfev), "objective": float(res.fun),
+            "converged": res.status == 0}
+
+
+def describe_ours(spec: FeatureSpec, model: GPDM) -> str:
+    return (f"{model.n_iter_} iterations (rounds ended by: {', '.join(model.round_stops_)}), "
+            f"objective {model.objective_:.1f}, "
+            f"reconstruction {reconstruction_mm(spec, model):.2f} mm")
+
+
+def summary(times: list[float]) -> str:
+    return f"min {min(times):.2f} s, median {np.median(times):.2f} s"
+
+
+def same_budget(spec, seqs, Ys, max_iter: int, repeats: int) -> None:
+    budget = BUDGET_ROUNDS * max_iter
+    print(f"\nsame budget: at most {budget} L-BFGS iterations each, one BLAS thread, "
+          f"{repeats} repeats alternating")
+    options = {"maxiter": budget, "maxfun": 10 * budget, "ftol": 1e-12, "gtol": 1e-6,
+               "maxcor": 20}
+    runs = {"ours": (lambda: fit_ours(seqs, max_iter, tol=GPDM().tol)),
+            "ours, stall rule off": (lambda: fit_ours(seqs, max_iter, tol=0.0)),
+            "GPy GPLVM": (lambda: fit_gpy(Ys, options))}
+    walls: dict[str, list[float]] = {name: [] for name in runs}
+    cpus: dict[str, list[float]] = {name: [] for name in runs}
+    results: dict[str, object] = {}
+    for _ in range(repeats):
+        for name, run in runs.items():
+            results[name], wall, cpu = timed(run)
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+    for name, result in results.items():
+        if isinstance(result, GPDM):
+            iters, what = result.n_iter_, describe_ours(spec, result)
+        else:
+            iters = result["nit"]
+            what = (f"{iters} iterations, {result['nfev']} evaluations, "
+                    f"objective {result['objective']:.1f}")
+        print(f"  {name:21s}: {summary(walls[name])} wall, {min(cpus[name]):.2f} s CPU "
+              f"({min(cpus[name]) / iters * 1e3:.1f} ms CPU per iteration); {what}")
+    gpy_wall, gpy_cpu = walls["GPy GPLVM"], cpus["GPy GPLVM"]
+    for name in ("ours", "ours, stall rule off"):
+        print(f"  speed ratio GPy / {name}: {min(gpy_wall) / min(walls[name]):.2f}x (min wall), "
+              f"{np.median(gpy_wall) / np.median(walls[name]):.2f}x (median wall), "
+              f"{min(gpy_cpu) / min(cpus[name]):.2f}x (min CPU)")
+
+
+def own_convergence(spec, seqs, Ys) -> None:
+    print("\nown convergence (large budgets)")
+    model, wall, cpu = timed(lambda: fit_ours(seqs, 1000, tol=GPDM().tol))
+    print(f"  ours GPDM : {wall:.2f} s wall, {cpu:.2f} s CPU; {describe_ours(spec, model)}")
+    gpy, wall, cpu = timed(lambda: fit_gpy(Ys, {"maxiter": 10000, "maxfun": 100000,
+                                                "ftol": 1e7 * np.finfo(float).eps,
+                                                "gtol": 1e-5, "maxcor": 10}))
+    state = "converged" if gpy["converged"] else "not converged"
+    print(f"  GPy GPLVM : {wall:.2f} s wall, {cpu:.2f} s CPU; {gpy['nit']} iterations ({state}), "
+          f"{gpy['nfev']} evaluations, objective {gpy['objective']:.1f}")
+
+
+def evaluation_ms(seqs: list[np.ndarray], repeats: int = 30) -> tuple[float, float]:
+    """Min wall-clock and CPU milliseconds of one objective value with every gradient, at the
+    fit's initial point, with the fit's reused work arrays and one BLAS thread."""
+    Y = np.vstack(seqs)
+    Ys = (Y - Y.mean(0)) / (Y.std(0) + 1e-12)
+    X = _whitened_pca(Ys, 3)
+    pairs = _dynamics_indices([len(s) for s in seqs])
+    buffers = Buffers()
+    walls, cpus = [], []
+    with threadpool_limits(limits=1, user_api="blas"):
+        for _ in range(repeats + 1):
+            _, wall, cpu = timed(lambda: objective.negative_log_posterior(
+                X, Ys, LOG_BETA_INIT, LOG_ALPHA_INIT, pairs, buffers=buffers))
+            walls.append(wall)
+            cpus.append(cpu)
+    return min(walls[1:]) * 1e3, min(cpus[1:]) * 1e3
+
+
+def gesture_fit() -> None:
+    motion = datasets.load("135_06", fps=60).select(1, 720)
+    spec = FeatureSpec.fit([motion])
+    X = spec.encode(motion)
+    model, wall, cpu = timed(lambda: GPDM(latent_dim=3, max_iter=100, n_rounds=3).fit(X))
+    print(f"\ngesture v2 single GPDM, CMU 135_06 frames 1-720 at 60 Hz (N = {len(X)}): "
+          f"{wall:.2f} s wall, {cpu:.2f} s CPU; {describe_ours(spec, model)}")
 
 
 def plot_latent(path: str) -> None:
@@ -51,7 +177,7 @@ def plot_latent(path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    _, _, (X,) = walking_poses(("07_01",))
+    _, (X,) = walking_poses(("07_01",))
     model = GPDM(seed=0).fit(X)
     Z, P = model.Z_, model.mean_prediction(model.Z_[0], len(model.Z_))
     fig = plt.figure(figsize=(11, 4.8))
@@ -70,43 +196,54 @@ def plot_latent(path: str) -> None:
     print(f"wrote {path}")
 
 
+def versions() -> str:
+    import GPy
+    import paramz
+
+    blas = ", ".join(f"{i.get('internal_api')} {i.get('version')}" for i in threadpool_info()
+                     if i.get("user_api") == "blas")
+    return (f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
+            f"{scipy.__version__}, GPy {GPy.__version__}, paramz {paramz.__version__}, "
+            f"BLAS {blas}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="same-budget fits of each library, alternating (default 3)")
+    parser.add_argument("--max-iter", type=int, default=100,
+                        help="L-BFGS iterations per round of ours (budget: 3 rounds; default 100)")
+    parser.add_argument("--no-gesture", action="store_true",
+                        help="skip the 720-frame gesture v2 fit")
     parser.add_argument("--plot", help="also write the 07_01 latent trajectory picture here")
     args = parser.parse_args()
+    if args.repeats < 1 or args.max_iter < 1:
+        parser.error("--repeats and --max-iter must be at least 1")
 
-    _, _, seqs = walking_poses(("07_01", "07_02"))
+    print(versions())
+    spec, seqs = walking_poses(("07_01", "07_02"))
     Y = np.vstack(seqs)
-    model = GPDM(seed=0).fit(seqs)
-    ours = model.fit_seconds_
-    print(f"GPDM fit, 07_01 + 07_02 at 60 Hz: N = {len(Y)}, D = {Y.shape[1]}, "
-          f"{model.n_iter_} iterations, {ours:.2f} s, objective {model.objective_:.1f}")
+    mean, scale = GPDM._standardisation(Y)  # exactly the poses our fit sees
+    Ys = (Y - mean) / scale
+    print(f"poses: CMU 07_01 + 07_02 at 60 Hz, N = {len(Y)}, D = {Y.shape[1]}, d = 3")
+    same_budget(spec, seqs, Ys, args.max_iter, args.repeats)
+    spec1, seqs1 = walking_poses(("07_01",))
+    budget = BUDGET_ROUNDS * args.max_iter
+    model = fit_ours(seqs1, args.max_iter, tol=GPDM().tol)
+    print(f"  ours on 07_01 alone (N = {len(model.Z_)}, default stall rule, budget {budget}): "
+          f"{model.fit_seconds_:.2f} s; {describe_ours(spec1, model)}")
+    own_convergence(spec, seqs, Ys)
 
-    import GPy
-
-    Ys = (Y - Y.mean(0)) / (Y.std(0) + 1e-12)
-    gplvm = GPy.models.GPLVM(Ys, 3)
-    start = time.perf_counter()
-    gplvm.optimize(max_iters=model.n_iter_)
-    theirs = time.perf_counter() - start
-    print(f"GPy {GPy.__version__} GPLVM fit, same poses (standardised), d = 3, "
-          f"max_iters = {model.n_iter_}: {theirs:.2f} s")
-    print(f"speed ratio GPy GPLVM / our GPDM: {theirs / ours:.2f}x")
-
-    _, _, more = walking_poses(("07_01", "07_02", "07_05"))
+    print("\nobjective + gradients, one evaluation (min of 30, one BLAS thread)")
+    _, more = walking_poses(("07_01", "07_02", "07_05"))
     pool = np.vstack(more)
-    for n in (60, 120, 240, 480):
-        print(f"objective + gradients, N = {n}: {per_evaluation_ms(pool[:n]):.2f} ms")
+    for n in (60, 120, 240, 323, 480):
+        part = seqs if n == len(Y) else [pool[:n]]
+        wall, cpu = evaluation_ms(part)
+        print(f"  N = {n}: {wall:.2f} ms wall, {cpu:.2f} ms CPU")
 
-    rng = np.random.default_rng(0)
-    Z = model.Z_[rng.integers(0, len(model.Z_), 1000)] + 0.01 * rng.standard_normal((1000, 3))
-    for name in ("predict_next", "predict_pose"):
-        f = getattr(model, name)
-        f(Z)
-        start = time.perf_counter()
-        for _ in range(50):
-            f(Z)
-        print(f"{name}, P = 1000, N = {len(Y)}: {(time.perf_counter() - start) / 50 * 1e3:.2f} ms")
+    if not args.no_gesture:
+        gesture_fit()
     if args.plot:
         plot_latent(args.plot)
 
