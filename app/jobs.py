@@ -1,30 +1,74 @@
-"""Background jobs (training, rendering, tracking) with progress and cancel.
+"""Background jobs (training, rendering, tracking, exports) with forms, progress and cancel.
 
-A job kind is a function ``fn(params, report) -> dict``; ``report(fraction, message)`` records
-progress and raises :class:`Cancelled` once the job has been cancelled, so a long job stops at its
-next progress report. Jobs run one at a time on a worker thread (this is a 2-core machine and the
+A job kind (:class:`JobKind`) is a pydantic model of its parameters (the form: fields, defaults,
+limits, help) and a function ``run(params, report) -> dict``. :meth:`JobManager.start` checks
+the parameters before anything runs: a bad value raises :class:`JobParamError` naming the field
+(the API answers 422), and an output file that exists, or that a queued job will write, raises it
+too (409) unless the parameters say ``overwrite``. ``report(fraction, message)`` records progress
+and raises :class:`Cancelled` once the job has been cancelled, so a long job stops at its next
+progress report. Jobs run one at a time on a worker thread (this is a 2-core machine and the
 library's numerics are already vectorised); their state is kept in memory and shown by the API.
+A failed job's error is one line; the traceback goes to the server's log.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
-import traceback
 import uuid
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
 
 from gpdmgraph.errors import InputError
 
+log = logging.getLogger(__name__)
+
 Report = Callable[[float, str], None]
-JobFn = Callable[[dict, Report], dict]
 STATES = ("queued", "running", "done", "failed", "cancelled")
 
 
 class Cancelled(Exception):
     """Raised inside a job's progress report after the job was cancelled."""
+
+
+class JobParamError(InputError):
+    """Job parameters refused before the job starts: ``errors`` lists (field, message) pairs;
+    ``status`` is 422 for a bad value, 409 for an output that would be overwritten."""
+
+    def __init__(self, errors: list[tuple[str, str]], status: int = 422):
+        super().__init__("; ".join(f"field {name!r}: {message}" for name, message in errors))
+        self.errors = errors
+        self.status = status
+
+
+@dataclass(frozen=True)
+class JobKind:
+    """One kind of job: its title, its parameters' model and what it runs.
+
+    ``resolve(params, taken)`` returns the parameters completed for this data folder (defaults
+    that depend on what is there, such as a free output name: ``taken(path)`` says whether a
+    file exists or a queued job will write it) and refuses those that are well typed but wrong
+    here (a file that is not there) by raising :class:`JobParamError`;
+    ``outputs(params)`` names the files the job will write, by field, which must not exist
+    unless ``params.overwrite``.
+    """
+
+    title: str
+    params: type[BaseModel]
+    run: Callable[[Any, Report], dict]
+    resolve: Callable[[Any, Callable[[Path], bool]], Any] | None = None
+    outputs: Callable[[Any], dict[str, Path]] | None = None
+
+    def form(self) -> dict:
+        """What the jobs page builds its form from: the title and the JSON schema."""
+        return {"title": self.title, "doc": (self.params.__doc__ or "").strip(),
+                "schema": self.params.model_json_schema()}
 
 
 @dataclass
@@ -42,6 +86,7 @@ class Job:
     created: float = field(default_factory=time.time)
     finished: float | None = None
     cancel_event: threading.Event = field(default_factory=threading.Event, repr=False)
+    outputs: dict[str, Path] = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
         return {"id": self.id, "kind": self.kind, "params": self.params, "state": self.state,
@@ -49,48 +94,122 @@ class Job:
                 "error": self.error, "created": self.created, "finished": self.finished}
 
 
+Listener = Callable[[Job], None]
+"""Called with a job whenever its state or progress changed (on the thread that changed it)."""
+
+
+def one_line(text: str) -> str:
+    """A message on one line (a job's error as the jobs page shows it)."""
+    return " ".join(str(text).split())
+
+
+def validation_errors(exc: ValidationError) -> list[tuple[str, str]]:
+    """pydantic's errors as (field, message) pairs; the field is the dotted location."""
+    return [(".".join(str(p) for p in e["loc"]) or "params", e["msg"]) for e in exc.errors()]
+
+
 class JobManager:
     """Starts, tracks and cancels jobs of the registered kinds."""
 
-    def __init__(self, kinds: dict[str, JobFn], workers: int = 1):
+    def __init__(self, kinds: dict[str, JobKind], workers: int = 1,
+                 progress_interval_s: float = 0.2):
         self.kinds = dict(kinds)
         self._jobs: dict[str, Job] = {}
         self._lock = threading.Lock()
+        self._start_lock = threading.Lock()  # check outputs and reserve them as one step
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="gpdmgraph-job")
+        self._listeners: list[Listener] = []
+        self.progress_interval_s = progress_interval_s
+
+    def subscribe(self, listener: Listener) -> None:
+        """Call ``listener(job)`` on every change of any job (progress at most every
+        ``progress_interval_s`` per job)."""
+        self._listeners.append(listener)
+
+    def _changed(self, job: Job) -> None:
+        for listener in list(self._listeners):
+            try:
+                listener(job)
+            except Exception:  # a listener's bug must not stop the job
+                log.exception("job listener failed")
+
+    def validate(self, kind: str, params: dict) -> tuple[BaseModel, dict[str, Path]]:
+        """The checked parameters and the outputs of a job (JobParamError when refused)."""
+        if kind not in self.kinds:
+            raise JobParamError([("kind", f"unknown job kind {kind!r}; known: "
+                                          f"{', '.join(sorted(self.kinds))}")])
+        spec = self.kinds[kind]
+        try:
+            model = spec.params.model_validate(params)
+        except ValidationError as exc:
+            raise JobParamError(validation_errors(exc)) from None
+        if spec.resolve is not None:
+            model = spec.resolve(model, self._taken)
+        outputs = {} if spec.outputs is None else spec.outputs(model)
+        if not getattr(model, "overwrite", False):
+            self._refuse_taken(outputs)
+        return model, outputs
+
+    def _reserved(self, skip: Job | None = None) -> set[Path]:
+        """The outputs of queued and running jobs (but ``skip``)."""
+        with self._lock:
+            return {p for j in self._jobs.values() if j is not skip
+                    and j.state in ("queued", "running") for p in j.outputs.values()}
+
+    def _taken(self, path: Path) -> bool:
+        return path.exists() or Path(path) in self._reserved()
+
+    def _refuse_taken(self, outputs: dict[str, Path], skip: Job | None = None) -> None:
+        reserved = self._reserved(skip)
+        for name, path in outputs.items():
+            if path.exists() or path in reserved:
+                why = "exists" if path.exists() else "will be written by a queued job"
+                raise JobParamError([(name, f"{path.name} {why}; choose another name or set "
+                                            "overwrite")], status=409)
 
     def start(self, kind: str, params: dict) -> Job:
-        """Queue a job; KeyError for an unknown kind."""
-        if kind not in self.kinds:
-            raise KeyError(f"unknown job kind {kind!r}; known: {sorted(self.kinds)}")
-        job = Job(uuid.uuid4().hex[:12], kind, dict(params))
-        with self._lock:
-            self._jobs[job.id] = job
-        self._pool.submit(self._run, job)
+        """Check the parameters and queue a job (JobParamError when refused)."""
+        with self._start_lock:
+            model, outputs = self.validate(kind, params)
+            job = Job(uuid.uuid4().hex[:12], kind, model.model_dump(mode="json"),
+                      outputs=outputs)
+            with self._lock:
+                self._jobs[job.id] = job
+        self._changed(job)
+        self._pool.submit(self._run, job, model)
         return job
 
-    def _run(self, job: Job) -> None:
+    def _run(self, job: Job, model: BaseModel) -> None:
         if job.cancel_event.is_set():
             self._finish(job, "cancelled", error="cancelled before it started")
             return
         with self._lock:
             job.state = "running"
+        self._changed(job)
+        last = [0.0]
 
         def report(fraction: float, message: str) -> None:
             with self._lock:
                 job.progress = float(min(max(fraction, 0.0), 1.0))
                 job.message = message
+            now = time.monotonic()
+            if now - last[0] >= self.progress_interval_s:
+                last[0] = now
+                self._changed(job)
             if job.cancel_event.is_set():
                 raise Cancelled
 
         try:
-            result = self.kinds[job.kind](job.params, report)
+            if not getattr(model, "overwrite", False):
+                self._refuse_taken(job.outputs, skip=job)  # written since it was queued
+            result = self.kinds[job.kind].run(model, report)
         except Cancelled:
             self._finish(job, "cancelled", error="cancelled")
         except InputError as exc:
-            self._finish(job, "failed", error=str(exc))
+            self._finish(job, "failed", error=one_line(str(exc)))
         except Exception as exc:  # a job's crash must not take the server down; keep the reason
-            self._finish(job, "failed", error=f"{type(exc).__name__}: {exc}\n"
-                                              f"{traceback.format_exc(limit=3)}")
+            log.exception("job %s (%s) failed", job.id, job.kind)
+            self._finish(job, "failed", error=one_line(f"{type(exc).__name__}: {exc}"))
         else:
             self._finish(job, "done", result=result)
 
@@ -103,6 +222,7 @@ class JobManager:
             job.finished = time.time()
             if state == "done":
                 job.progress = 1.0
+        self._changed(job)
 
     def get(self, job_id: str) -> Job:
         with self._lock:

@@ -1,7 +1,6 @@
-"""The app's background job kinds, each a chain of library calls, and the bundled demo.
+"""The chains of library calls behind the app's jobs (:mod:`app.job_kinds`), and the demo.
 
-Every job takes JSON parameters whose paths are relative to the data folder (checked with
-:func:`app.runs.inside`), reports progress, and returns what it wrote. ``make_demo`` is what
+Paths are relative to the data folder (checked with :func:`app.runs.inside`). ``make_demo`` is what
 ``gpdmgraph serve`` with no run opens on: the walking protocol's graph, a rendered test capture
 and a tracking run, made once under ``<data>/demo``.
 """
@@ -11,11 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from app.exports import overlay_path, overlay_video
-from app.jobs import JobFn, Report
-from app.runs import Registry, inside
+from app.jobs import Report
+from app.runs import inside
 from gpdmgraph import datasets
-from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.motion import parse_frames
 
@@ -78,9 +75,10 @@ def _bundle_frames(bundle_dir: Path) -> int:
         return len(opened)
 
 
-def _reporter(report: Report, start: float, span: float, what: str):
+def reporter(report: Report, what: str) -> Callable[[int, int], None]:
+    """``progress(done, total)`` for the chains above, as a job's ``report(fraction, message)``."""
     def progress(done: int, total: int) -> None:
-        report(start + span * done / max(total, 1), f"{what} {done}/{total}")
+        report(done / max(total, 1), f"{what} {done}/{total}")
     return progress
 
 
@@ -94,77 +92,3 @@ def make_demo(data_dir: Path, report: Report, particles: int = 1000) -> str:
     if not (data_dir / run).is_file():
         make(data_dir / "demo", particles=particles, progress=report)
     return run.as_posix()
-
-
-def job_kinds(data_dir: Path, registry: Registry | None = None,
-              api_url: str = "") -> dict[str, JobFn]:
-    """The job kinds the API offers, bound to the data folder (and its run registry).
-
-    ``api_url`` is the REST server's address (``http://127.0.0.1:8000/``): results carry
-    absolute links to it, so a link shown in the 3D scene (another port) still downloads."""
-    registry = registry if registry is not None else Registry(data_dir)
-
-    def render_job(params: dict, report: Report) -> dict:
-        """{mocap: bundled name or file, out: bundle folder, frames?: 'A:B', fps?: 60, seed?}"""
-        path = render(data_dir, str(params["mocap"]), str(params["out"]), params.get("frames"),
-                      float(params.get("fps", 60.0)), int(params.get("seed", 0)),
-                      progress=_reporter(report, 0.0, 1.0, "rendering"))
-        return {"bundle": path.relative_to(data_dir).as_posix()}
-
-    def train_job(params: dict, report: Report) -> dict:
-        """{mocap: [names or files], out: model file, method?: graph|gpdm, frames?, fps?}"""
-        mocap = params["mocap"]
-        path = train(data_dir, [mocap] if isinstance(mocap, str) else list(mocap),
-                     str(params["out"]), str(params.get("method", "graph")),
-                     params.get("frames"), float(params.get("fps", 60.0)),
-                     progress=_reporter(report, 0.0, 1.0, "training"))
-        return {"model": path.relative_to(data_dir).as_posix()}
-
-    def track_job(params: dict, report: Report) -> dict:
-        """{bundle: folder, model: file, out: run file, method?: graph|gpdm|switching,
-        particles?: 1000, seed?: 0}"""
-        track(data_dir, str(params["bundle"]), params.get("model"), str(params["out"]),
-              str(params.get("method", "graph")), int(params.get("particles", 1000)),
-              int(params.get("seed", 0)), progress=_reporter(report, 0.0, 1.0, "tracking"))
-        return {"run": str(params["out"])}
-
-    def demo_job(params: dict, report: Report) -> dict:
-        """{particles?: 1000}: train the walking graph, render the test capture, track."""
-        return {"run": make_demo(data_dir, report, int(params.get("particles", 1000)))}
-
-    def overlay_job(params: dict, report: Report) -> dict:
-        """{run: run id, truth?: true}: the video with the tracked body (and the truth) drawn
-        over it, as H.264 MP4 under exports/."""
-        run_id = str(params["run"])
-        try:
-            run = registry.run(run_id)
-        except KeyError:
-            raise InputError(f"unknown run {run_id!r}") from None
-        if run.bundle_path is None:
-            raise InputError(f"run {run_id!r} has no capture bundle on disk")
-        video = registry.video(run.bundle_path)
-        out = overlay_path(data_dir, run_id)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        frames = min(run.n_frames, video.n_frames)
-        overlay_video(run, video, out, truth=bool(params.get("truth", True)),
-                      progress=lambda done: report(done / frames,
-                                                   f"drawing frame {done}/{frames}"))
-        download = f"/api/runs/{run_id}/export/overlay.mp4"
-        return {"run": run_id, "file": out.relative_to(data_dir).as_posix(),
-                "download": download, "url": api_url.rstrip("/") + download}
-
-    return {"render": _checked(render_job), "train": _checked(train_job),
-            "track": _checked(track_job), "demo": demo_job, "overlay": _checked(overlay_job)}
-
-
-def _checked(fn: JobFn) -> JobFn:
-    """A job that turns a missing parameter into an InputError naming it."""
-
-    def run(params: dict, report: Report) -> dict:
-        try:
-            return fn(params, report)
-        except KeyError as exc:
-            raise InputError(f"job parameter {exc.args[0]!r} is missing") from None
-
-    run.__doc__ = fn.__doc__
-    return run

@@ -25,6 +25,7 @@ from gpdmgraph.track.run import TrackingRun
 
 RUN_SUFFIX = ".run.npz"
 MODEL_SUFFIX = ".gpdmgraph.npz"
+MOCAP_SUFFIXES = (".amc", ".bvh")
 
 
 class PathOutsideError(InputError):
@@ -236,12 +237,18 @@ class Registry:
         for path in files:
             if path.name.startswith("."):
                 continue
-            try:
-                rel = path.relative_to(self.data_dir).as_posix()
-            except ValueError:
-                rel = path.name
-            out.setdefault(rel[: -len(RUN_SUFFIX)].replace("/", "--"), path)
+            out.setdefault(self.id_of(path), path)
         return out
+
+    def id_of(self, path: Path) -> str:
+        """The id of the run file at ``path``: its path in the data folder without the suffix,
+        ``/`` written ``--`` (``runs/walk.run.npz`` is ``runs--walk``); its name when outside."""
+        path = Path(path)
+        try:
+            rel = path.relative_to(self.data_dir).as_posix()
+        except ValueError:
+            rel = path.name
+        return rel[: -len(RUN_SUFFIX)].replace("/", "--")
 
     def run_ids(self) -> list[str]:
         return list(self._run_files())
@@ -273,6 +280,15 @@ class Registry:
     def models(self) -> list[dict]:
         return [{"id": p.relative_to(self.data_dir).as_posix(), "bytes": p.stat().st_size}
                 for p in sorted(self.data_dir.rglob("*" + MODEL_SUFFIX))]
+
+    def mocap(self) -> list[dict]:
+        """Bundled motions (``{"id": name, "bundled": true}``), then mocap files in the folder."""
+        from gpdmgraph import datasets
+
+        files = sorted(p for suffix in MOCAP_SUFFIXES for p in self.data_dir.rglob("*" + suffix))
+        return ([{"id": name, "bundled": True} for name in datasets.names()]
+                + [{"id": p.relative_to(self.data_dir).as_posix(), "bundled": False}
+                   for p in files if not p.name.startswith(".")])
 
     def bundles(self) -> list[dict]:
         out = []

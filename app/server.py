@@ -22,8 +22,8 @@ import viser
 
 from app.api import AppState, create_app
 from app.gui import Gui
+from app.job_kinds import job_kinds
 from app.jobs import JobManager
-from app.pipeline import job_kinds
 from app.runs import Registry
 from app.scene import SceneView
 from app.store import AnnotationStore

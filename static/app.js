@@ -1,14 +1,32 @@
-// Shared helpers of the static pages: JSON requests with readable errors, the header links.
+// Shared helpers of the static pages: JSON requests with readable errors, the header links,
+// and the live event feed (/api/events).
+
+// An HTTP error of the API: `status`, and `fields` ({field: message}) when `detail` is
+// FastAPI's list of located errors (a refused job parameter, a malformed annotation).
+class ApiError extends Error {
+  constructor(status, detail) {
+    const list = Array.isArray(detail) ? detail : null;
+    const text = list ? list.map((e) => `${fieldOf(e)}: ${e.msg}`).join("; ")
+      : (typeof detail === "string" ? detail : JSON.stringify(detail));
+    super(`${status}: ${text}`);
+    this.status = status;
+    this.fields = {};
+    for (const e of list || []) this.fields[fieldOf(e)] = e.msg;
+  }
+}
+
+function fieldOf(error) {
+  const loc = (error.loc || []).filter((part) => part !== "body" && part !== "params");
+  return loc.join(".") || "request";
+}
+
 async function api(path, options = {}) {
   const init = Object.assign({ headers: { "Content-Type": "application/json" } }, options);
   if (init.body && typeof init.body !== "string") init.body = JSON.stringify(init.body);
   const response = await fetch(path, init);
   if (response.status === 204) return null;
   const data = await response.json().catch(() => ({}));
-  if (!response.ok) {
-    const detail = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
-    throw new Error(`${response.status}: ${detail}`);
-  }
+  if (!response.ok) throw new ApiError(response.status, data.detail);
   return data;
 }
 
@@ -16,7 +34,7 @@ function el(tag, attrs = {}, ...children) {
   const node = document.createElement(tag);
   for (const [key, value] of Object.entries(attrs)) {
     if (key.startsWith("on")) node.addEventListener(key.slice(2), value);
-    else node.setAttribute(key, value);
+    else if (value !== undefined && value !== null && value !== false) node.setAttribute(key, value);
   }
   for (const child of children) node.append(child instanceof Node ? child : String(child ?? ""));
   return node;
@@ -26,10 +44,19 @@ function fmt(value, digits = 1) {
   return value === null || value === undefined ? "–" : Number(value).toFixed(digits);
 }
 
+let appConfig = null;
+
 async function initHeader() {
-  const config = await api("/api/config");
-  for (const link of document.querySelectorAll("a.scene")) link.href = config.scene_url;
-  return config;
+  appConfig = await api("/api/config");
+  for (const link of document.querySelectorAll("a.scene")) link.href = appConfig.scene_url;
+  return appConfig;
+}
+
+// The 3D scene opened on a run (its address carries ?run=...).
+function sceneLink(runId) {
+  const url = new URL(appConfig ? appConfig.scene_url : "/", location.href);
+  url.searchParams.set("run", runId);
+  return url.href;
 }
 
 function showError(target, error) {

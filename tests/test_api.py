@@ -13,10 +13,12 @@ import av
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from pydantic import BaseModel, Field
 
 from app import pipeline
 from app.api import AppState, create_app
-from app.jobs import JobManager
+from app.job_kinds import job_kinds
+from app.jobs import JobKind, JobManager
 from app.runs import Registry
 from app.store import AnnotationStore
 from gpdmgraph import datasets
@@ -54,20 +56,34 @@ def data_dir(tmp_path_factory) -> Path:
     return folder
 
 
-def slow_job(params: dict, report) -> dict:
-    """{steps}: report progress `steps` times, 20 ms apart."""
+class SlowParams(BaseModel):
+    steps: int = Field(ge=1)
+
+
+def slow_job(params: SlowParams, report) -> dict:
+    """Report progress `steps` times, 20 ms apart."""
     import time
 
-    for i in range(int(params["steps"])):
-        report(i / params["steps"], f"step {i}")
+    for i in range(params.steps):
+        report(i / params.steps, f"step {i}")
         time.sleep(0.02)
-    return {"steps": params["steps"]}
+    return {"steps": params.steps}
+
+
+SLOW = JobKind("Slow", SlowParams, slow_job)
+
+
+def finished(client: TestClient, job: dict) -> dict:
+    """The job's state once it has finished."""
+    while job["state"] in ("queued", "running"):
+        job = client.get(f"/api/jobs/{job['id']}").json()
+    return job
 
 
 @pytest.fixture()
 def client(data_dir: Path, tmp_path: Path) -> TestClient:
     store = AnnotationStore(tmp_path / "annotations.sqlite")
-    jobs = JobManager({"slow": slow_job, **pipeline.job_kinds(data_dir)})
+    jobs = JobManager({"slow": SLOW, **job_kinds(data_dir)})
     state = AppState(data_dir, Registry(data_dir), store, jobs, scene_url="http://x:1/",
                      upload_limit_bytes=1000)
     with TestClient(create_app(state)) as c:
@@ -121,6 +137,9 @@ def test_models_bundles_and_video_frames(client: TestClient) -> None:
     assert [m["id"] for m in client.get("/api/models").json()] == ["models/small.gpdmgraph.npz"]
     bundles = client.get("/api/bundles").json()
     assert bundles[0]["id"] == "bundles/small" and bundles[0]["has_truth"]
+    mocap = client.get("/api/mocap").json()
+    assert {"id": "07_05", "bundled": True} in mocap
+    assert [m for m in mocap if not m["bundled"]] == []
     jpeg = client.get("/api/bundles/bundles/small/frames/3")
     png = client.get("/api/runs/runs--small/video/3", params={"format": "png"})
     assert jpeg.headers["content-type"] == "image/jpeg" and jpeg.content[:2] == b"\xff\xd8"
@@ -138,12 +157,12 @@ def test_paths_outside_the_data_folder(client: TestClient) -> None:
     response = client.post("/api/uploads", params={"dest": "../escape", "kind": "mocap"},
                            files={"file": ("a.bvh", b"HIERARCHY")})
     assert response.status_code == 403
-    job = client.post("/api/jobs", json={"kind": "render", "params": {
-        "mocap": "07_05", "out": "../../outside", "frames": "1:2"}}).json()
-    done = client.get(f"/api/jobs/{job['id']}").json()
-    while done["state"] in ("queued", "running"):
-        done = client.get(f"/api/jobs/{job['id']}").json()
-    assert done["state"] == "failed" and "outside the data folder" in done["error"]
+    refused = client.post("/api/jobs", json={"kind": "render", "params": {
+        "mocap": "07_05", "out": "../../outside", "frames": "1:2"}})
+    assert refused.status_code == 403
+    assert refused.json()["detail"][0]["loc"] == ["body", "params", "out"]
+    assert "outside the data folder" in refused.json()["detail"][0]["msg"]
+    assert client.get("/api/jobs").json() == []
 
 
 def test_annotations_crud_and_exports(client: TestClient) -> None:
@@ -211,40 +230,104 @@ def test_upload_limit_and_kinds(client: TestClient, data_dir: Path) -> None:
 
 
 def test_jobs_progress_cancel_and_errors(client: TestClient) -> None:
-    kinds = client.get("/api/jobs/kinds").json()
-    assert {"render", "train", "track", "demo", "slow"} <= set(kinds)
     job = client.post("/api/jobs", json={"kind": "slow", "params": {"steps": 3}})
     assert job.status_code == 202
-    state = job.json()
-    while state["state"] in ("queued", "running"):
-        state = client.get(f"/api/jobs/{state['id']}").json()
+    state = finished(client, job.json())
     assert state["state"] == "done" and state["result"] == {"steps": 3}
     assert state["progress"] == 1.0
     long = client.post("/api/jobs", json={"kind": "slow", "params": {"steps": 500}}).json()
     cancelled = client.post(f"/api/jobs/{long['id']}/cancel").json()
     assert cancelled["id"] == long["id"]
-    while cancelled["state"] in ("queued", "running"):
-        cancelled = client.get(f"/api/jobs/{long['id']}").json()
+    cancelled = finished(client, cancelled)
     assert cancelled["state"] == "cancelled" and cancelled["progress"] < 1.0
-    assert client.post("/api/jobs", json={"kind": "bake", "params": {}}).status_code == 422
-    missing = client.post("/api/jobs", json={"kind": "track", "params": {}}).json()
-    while missing["state"] in ("queued", "running"):
-        missing = client.get(f"/api/jobs/{missing['id']}").json()
-    assert missing["state"] == "failed" and "'bundle' is missing" in missing["error"]
+    bake = client.post("/api/jobs", json={"kind": "bake", "params": {}})
+    assert bake.status_code == 422 and bake.json()["detail"][0]["loc"] == ["body", "kind"]
     assert client.post("/api/jobs/nope/cancel").status_code == 404
 
 
-def test_track_job_writes_a_run(client: TestClient, data_dir: Path) -> None:
-    job = client.post("/api/jobs", json={"kind": "track", "params": {
-        "bundle": "bundles/small", "model": "models/small.gpdmgraph.npz",
-        "out": "runs/job.run.npz", "particles": 50, "seed": 1}}).json()
-    while job["state"] in ("queued", "running"):
-        job = client.get(f"/api/jobs/{job['id']}").json()
-    assert job["state"] == "done", job["error"]
-    summary = client.get("/api/runs/runs--job").json()
-    assert summary["particles"] == 50 and summary["frames"] == FRAMES
-    (data_dir / "runs/job.run.npz").unlink()
-    (data_dir / "runs/job.run.json").unlink()
+def test_every_job_kind_has_a_form(client: TestClient) -> None:
+    kinds = client.get("/api/jobs/kinds").json()
+    assert {"render", "train", "track", "demo", "overlay", "slow"} <= set(kinds)
+    track = kinds["track"]["schema"]
+    assert track["required"] == ["bundle"]
+    fields = track["properties"]
+    assert fields["particles"]["default"] == 1000 and fields["particles"]["minimum"] == 10
+    assert fields["method"]["enum"] == ["graph", "gpdm", "switching", "truth"]
+    assert fields["bundle"]["x-choices"] == "bundles" and fields["overwrite"]["default"] is False
+    assert all(f.get("description") for f in fields.values())
+    assert kinds["track"]["title"] == "Track a capture" and kinds["track"]["doc"]
+
+
+GOOD_TRACK = {"bundle": "bundles/small", "model": "models/small.gpdmgraph.npz", "particles": 50}
+
+
+@pytest.mark.parametrize("change, field, status", [
+    ({"particles": "many"}, "particles", 422),
+    ({"particles": 5}, "particles", 422),
+    ({"particles": 10**9}, "particles", 422),
+    ({"particles": 1.5}, "particles", 422),
+    ({"seed": -1}, "seed", 422),
+    ({"method": "best"}, "method", 422),
+    ({"colour": "red"}, "colour", 422),
+    ({"bundle": None}, "bundle", 422),
+    ({"bundle": "bundles/none"}, "bundle", 422),
+    ({"bundle": "../.."}, "bundle", 403),
+    ({"model": "models/none.gpdmgraph.npz"}, "model", 422),
+    ({"model": None}, "model", 422),
+    ({"out": "runs/x.npz"}, "out", 422),
+    ({"out": "runs/small.run.npz"}, "out", 409),
+])
+def test_a_bad_job_parameter_is_refused_before_the_job_starts(
+        client: TestClient, data_dir: Path, change: dict, field: str, status: int) -> None:
+    before = sorted(p.name for p in (data_dir / "runs").iterdir())
+    response = client.post("/api/jobs", json={"kind": "track",
+                                              "params": {**GOOD_TRACK, **change}})
+    assert response.status_code == status, response.json()
+    detail = response.json()["detail"]
+    assert detail[0]["loc"] == ["body", "params", field] and detail[0]["msg"]
+    assert client.get("/api/jobs").json() == []
+    assert sorted(p.name for p in (data_dir / "runs").iterdir()) == before
+
+
+def test_job_outputs_are_never_overwritten_unless_asked(client: TestClient,
+                                                        data_dir: Path) -> None:
+    original = (data_dir / "runs/small.run.npz").read_bytes()
+    first = client.post("/api/jobs", json={"kind": "track", "params": GOOD_TRACK}).json()
+    second = client.post("/api/jobs", json={"kind": "track", "params": GOOD_TRACK}).json()
+    assert first["params"]["out"] == "runs/small-graph-seed0.run.npz"
+    assert second["params"]["out"] == "runs/small-graph-seed0-2.run.npz"
+    queued = client.post("/api/jobs", json={"kind": "track", "params": {
+        **GOOD_TRACK, "out": "runs/small-graph-seed0-2.run.npz"}})
+    assert queued.status_code == 409 and "queued job" in queued.json()["detail"][0]["msg"]
+    done = [finished(client, j) for j in (first, second)]
+    assert [j["state"] for j in done] == ["done", "done"], [j["error"] for j in done]
+    assert done[0]["result"]["run"] == "runs--small-graph-seed0"
+    assert done[0]["result"]["summary"] == "/api/runs/runs--small-graph-seed0"
+    assert done[0]["result"]["url"] == "/?run=runs--small-graph-seed0"
+    assert client.get(done[1]["result"]["summary"]).json()["particles"] == 50
+    again = client.post("/api/jobs", json={"kind": "track", "params": {
+        **GOOD_TRACK, "out": "runs/small.run.npz", "particles": 20, "overwrite": True}}).json()
+    assert finished(client, again)["state"] == "done"
+    assert client.get(f"/api/runs/{RUN_ID}").json()["particles"] == 20
+    (data_dir / "runs/small.run.npz").write_bytes(original)
+    for name in ("small-graph-seed0", "small-graph-seed0-2"):
+        for suffix in (".run.npz", ".run.json"):
+            (data_dir / "runs" / (name + suffix)).unlink()
+
+
+def test_a_failed_job_says_why_in_one_line(client: TestClient, data_dir: Path) -> None:
+    (data_dir / "models/broken.gpdmgraph.npz").write_bytes(b"not a model")
+    try:
+        job = client.post("/api/jobs", json={"kind": "track", "params": {
+            **GOOD_TRACK, "model": "models/broken.gpdmgraph.npz"}})
+        assert job.status_code == 202
+        failed = finished(client, job.json())
+    finally:
+        (data_dir / "models/broken.gpdmgraph.npz").unlink()
+    assert failed["state"] == "failed"
+    assert "\n" not in failed["error"] and "Traceback" not in failed["error"]
+    assert "broken.gpdmgraph.npz" in failed["error"]
+    assert not list((data_dir / "runs").glob("small-graph-seed0*"))
 
 
 def test_exports_markers_and_overlay(client: TestClient) -> None:

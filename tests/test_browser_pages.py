@@ -5,6 +5,7 @@ every download link goes to the REST port."""
 from __future__ import annotations
 
 import json
+import shutil
 import socket
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -49,8 +50,16 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def server(demo_data):
-    app = AppServer(demo_data.data_dir, port=_free_port(), viser_port=_free_port()).start()
+def data_dir(demo_data, tmp_path_factory) -> Path:
+    """A copy of the demo's data folder (these tests add runs and exports to it)."""
+    copy = tmp_path_factory.mktemp("pages") / "gpdmgraph-data"
+    shutil.copytree(demo_data.data_dir, copy)
+    return copy
+
+
+@pytest.fixture(scope="module")
+def server(data_dir):
+    app = AppServer(data_dir, port=_free_port(), viser_port=_free_port()).start()
     yield app
     app.stop()
 
@@ -68,7 +77,8 @@ def browser():
         launched.close()
 
 
-def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data) -> None:
+def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data,
+                                                 data_dir) -> None:
     page = browser.new_page(viewport={"width": 1200, "height": 800})
     page.goto(server.url)
     row = page.locator("#runs tr", has_text=demo_data.run_id)
@@ -81,7 +91,7 @@ def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data) -> 
     played = page.evaluate(PLAY_JS, href)
     assert "error" not in played, played
     assert played["advanced"] > 0.3, played
-    camera = json.loads((demo_data.data_dir / "demo/walking-test/camera.json").read_text())
+    camera = json.loads((data_dir / "demo/walking-test/camera.json").read_text())
     assert (played["width"], played["height"]) == (camera["width"], camera["height"])
     assert played["std"] > 10.0, f"the overlay frame is blank: {played}"
     job = [j for j in server.jobs.list() if j.kind == "overlay"][0]
@@ -90,3 +100,61 @@ def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data) -> 
         target = urlsplit(anchor.evaluate("a => a.href"))
         assert target.netloc in (rest.netloc, urlsplit(server.scene_url).netloc)
     page.close()
+
+
+def test_a_job_form_refuses_a_bad_value_then_links_the_finished_run(server, browser,
+                                                                    demo_data) -> None:
+    page = browser.new_page(viewport={"width": 1200, "height": 900})
+    page.goto(server.url + "jobs")
+    page.get_by_role("tab", name="Track a capture").click()
+    particles = page.locator("#field-particles")
+    assert particles.input_value() == "1000" and particles.get_attribute("min") == "10"
+    assert page.locator("#field-method option").all_inner_texts() == [
+        "graph", "gpdm", "switching", "truth"]
+    bundles = page.locator("#field-bundle-list option").evaluate_all(
+        "options => options.map(o => o.value)")
+    assert "demo/walking-test" in bundles
+    page.locator("#field-bundle").fill("demo/walking-test")
+    page.locator("#field-model").fill("demo/walking.gpdmgraph.npz")
+    particles.fill("5")
+    page.get_by_role("button", name="Start: Track a capture").click()
+    message = page.locator("#field-particles-error")
+    message.wait_for(state="visible")
+    assert "greater than or equal to 10" in message.inner_text()
+    assert page.locator("#error").inner_text().startswith("not started: 422")
+    assert all(j.kind != "track" for j in server.jobs.list())
+
+    particles.fill("50")
+    page.locator("#field-seed").fill("3")
+    page.get_by_role("button", name="Start: Track a capture").click()
+    link = page.locator("#jobs a.run")
+    link.wait_for(timeout=60_000)
+    run_id = "runs--walking-test-graph-seed3"
+    assert link.inner_text() == f"run {run_id}"
+    assert page.locator("#field-particles-error").inner_text() == ""
+    link.click()
+    page.wait_for_url(f"**/?run={run_id}")
+    row = page.locator("#runs tr.highlight", has_text=run_id)
+    row.wait_for()
+    assert "50" in row.inner_text()
+    assert page.locator("#run").input_value() == run_id
+    page.close()
+
+
+def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
+    broken = data_dir / "models" / "broken.gpdmgraph.npz"
+    broken.parent.mkdir(exist_ok=True)
+    broken.write_bytes(b"not a model")
+    try:
+        page = browser.new_page()
+        page.goto(server.url + "jobs?kind=track")
+        page.locator("#field-bundle").fill("demo/walking-test")
+        page.locator("#field-model").fill("models/broken.gpdmgraph.npz")
+        page.get_by_role("button", name="Start: Track a capture").click()
+        failed = page.locator("#jobs tr[data-state=failed] td.result")
+        failed.wait_for(timeout=60_000)
+        text = failed.inner_text()
+        assert "broken.gpdmgraph.npz" in text and "\n" not in text and "Traceback" not in text
+        page.close()
+    finally:
+        broken.unlink()

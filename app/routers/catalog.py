@@ -1,4 +1,5 @@
-"""``/api/models`` and ``/api/bundles``: the model files and capture bundles of the data folder."""
+"""``/api/models``, ``/api/bundles``, ``/api/mocap``: what the data folder (and the package)
+holds to learn from and to track."""
 
 from __future__ import annotations
 
@@ -15,6 +16,13 @@ router = APIRouter(prefix="/api")
 def list_models(state: State) -> list[dict]:
     """Model files (``*.gpdmgraph.npz``) under the data folder."""
     return state.registry.models()
+
+
+@router.get("/mocap", tags=["models"])
+def list_mocap(state: State) -> list[dict]:
+    """Motions to learn from or render: the bundled ones by name, then mocap files (.amc,
+    .bvh) in the data folder by path."""
+    return state.registry.mocap()
 
 
 @router.get("/bundles", tags=["bundles"])

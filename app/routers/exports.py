@@ -6,7 +6,9 @@ from fastapi import APIRouter, HTTPException
 from fastapi.responses import FileResponse, PlainTextResponse, Response
 
 from app.exports import markers_csv, overlay_path
+from app.jobs import JobParamError
 from app.routers.deps import Run, State, bundle_of
+from app.routers.jobs import param_error
 
 router = APIRouter(prefix="/api", tags=["exports"])
 
@@ -20,10 +22,13 @@ def export_markers(run: Run) -> PlainTextResponse:
 
 @router.post("/runs/{run_id}/export/overlay", status_code=202)
 def start_overlay(state: State, run: Run, truth: bool = True) -> dict:
-    """Start drawing the tracked body (and the truth) over the run's video as MP4, in the
+    """Start drawing the tracked body (and the truth) over the run's video as H.264 MP4, in the
     background; follow the job at ``/api/jobs/{id}``, then download ``overlay.mp4``."""
     bundle_of(run)
-    return state.jobs.start("overlay", {"run": run.id, "truth": truth}).to_dict()
+    try:
+        return state.jobs.start("overlay", {"run": run.id, "truth": truth}).to_dict()
+    except JobParamError as exc:
+        raise param_error(exc) from None
 
 
 @router.get("/runs/{run_id}/export/overlay.mp4")

@@ -5,13 +5,15 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.jobs import JobParamError
 from app.routers.deps import State
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
 
 class JobIn(BaseModel):
-    """A background job: its kind and parameters (see ``GET /api/jobs/kinds``)."""
+    """A background job: its kind and parameters (``GET /api/jobs/kinds`` has each kind's
+    form: its fields, defaults and limits)."""
 
     model_config = ConfigDict(extra="forbid")
     kind: str = Field(examples=["track"])
@@ -20,8 +22,10 @@ class JobIn(BaseModel):
 
 @router.get("/kinds")
 def job_kinds(state: State) -> dict:
-    """The job kinds and what each one's parameters are."""
-    return {kind: (fn.__doc__ or "").strip() for kind, fn in state.jobs.kinds.items()}
+    """Each job kind's form: its title, what it does, and the JSON schema of its parameters
+    (fields, types, defaults, limits, help; ``x-choices`` names the listing that suggests
+    values)."""
+    return {kind: spec.form() for kind, spec in state.jobs.kinds.items()}
 
 
 @router.get("")
@@ -29,13 +33,25 @@ def list_jobs(state: State) -> list[dict]:
     return [job.to_dict() for job in state.jobs.list()]
 
 
-@router.post("", status_code=202)
+@router.post("", status_code=202, responses={
+    409: {"description": "an output exists (or a queued job will write it) and the parameters "
+                         "do not say overwrite"},
+    422: {"description": "a parameter is refused; ``detail`` names it, nothing was started"}})
 def start_job(state: State, body: JobIn) -> dict:
-    """Start a training, rendering or tracking job in the background."""
+    """Check the parameters, then start a training, rendering, tracking or export job in the
+    background. A refused parameter answers 422 (409 for an output that exists) before anything
+    starts, with ``detail`` as FastAPI's own: ``[{"loc": ["body", "params", field], "msg"}]``."""
     try:
         return state.jobs.start(body.kind, body.params).to_dict()
-    except KeyError as exc:
-        raise HTTPException(422, str(exc.args[0])) from None
+    except JobParamError as exc:
+        raise param_error(exc) from None
+
+
+def param_error(exc: JobParamError) -> HTTPException:
+    """The HTTP error of refused job parameters, each located at its field."""
+    return HTTPException(exc.status, [
+        {"loc": ["body"] + (["kind"] if name == "kind" else ["params", *name.split(".")]),
+         "msg": message, "type": "value_error"} for name, message in exc.errors])
 
 
 @router.get("/{job_id}")

@@ -1,0 +1,256 @@
+"""The job kinds the app offers, each a form (a pydantic model) over a chain in :mod:`app.pipeline`.
+
+Every field has a default where one makes sense, limits, and a description the jobs page shows
+as help; ``json_schema_extra={"x-choices": ...}`` tells the page which listing fills a field's
+suggestions (``bundles``, ``models``, ``runs``, ``mocap``). Paths are relative to the data
+folder. Outputs are never overwritten unless ``overwrite`` is set: left empty, ``out`` becomes
+a free name (``runs/walking-test-graph-seed0.run.npz``, then ``...-2.run.npz``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from app import pipeline
+from app.exports import overlay_path, overlay_video
+from app.jobs import JobKind, JobParamError, Report
+from app.runs import MODEL_SUFFIX, RUN_SUFFIX, PathOutsideError, Registry, inside
+from gpdmgraph import datasets
+from gpdmgraph.errors import InputError
+
+FRAMES_PATTERN = r"^\d*:\d*$"
+Taken = Callable[[Path], bool]
+MAX_PARTICLES = 20_000
+
+
+def _choices(source: str) -> dict:
+    return {"x-choices": source}
+
+
+class _Params(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class RenderParams(_Params):
+    """Render a monocular capture bundle (video, camera, background, truth) of a motion."""
+
+    mocap: str = Field(min_length=1, examples=["07_05"], json_schema_extra=_choices("mocap"),
+                       description="a bundled motion (07_05, ...) or a mocap file in the data "
+                                   "folder (.amc with its .asf, .bvh)")
+    frames: str | None = Field(None, pattern=FRAMES_PATTERN, examples=["1:150"],
+                               description="frame range A:B, 1-based and inclusive (all when "
+                                           "empty)")
+    fps: float = Field(60.0, gt=0, le=240, description="frame rate of the video")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="seed of the rendering noise")
+    out: str | None = Field(None, description="bundle folder to write (empty: a free name "
+                                              "under bundles/)")
+    overwrite: bool = Field(False, description="replace an existing bundle of that name")
+
+
+class TrainParams(_Params):
+    """Learn a GPDM graph (or one GPDM) from mocap sequences and save the model file."""
+
+    mocap: list[str] = Field(min_length=1, examples=[["07_01", "07_02"]],
+                             json_schema_extra=_choices("mocap"),
+                             description="training sequences: bundled motions or mocap files "
+                                         "in the data folder (comma separated)")
+    method: Literal["graph", "gpdm"] = Field("graph", description="graph of GPDMs, or one GPDM")
+    frames: str | None = Field(None, pattern=FRAMES_PATTERN,
+                               description="frame range A:B of every sequence (all when empty)")
+    fps: float = Field(60.0, gt=0, le=240, description="frame rate the mocap is resampled to")
+    out: str | None = Field(None, description=f"model file (*{MODEL_SUFFIX}) to write (empty: "
+                                              "a free name under models/)")
+    overwrite: bool = Field(False, description="replace an existing model file of that name")
+
+    @field_validator("mocap", mode="before")
+    @classmethod
+    def _one_or_many(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [part.strip() for part in value.split(",") if part.strip()]
+        return value
+
+
+class TrackParams(_Params):
+    """Track a capture bundle with a learned model; the run opens in the app."""
+
+    bundle: str = Field(min_length=1, examples=["demo/walking-test"],
+                        json_schema_extra=_choices("bundles"),
+                        description="capture bundle folder in the data folder")
+    model: str | None = Field(None, examples=["demo/walking.gpdmgraph.npz"],
+                              json_schema_extra=_choices("models"),
+                              description=f"model file (*{MODEL_SUFFIX}); needed by every "
+                                          "method but truth")
+    method: Literal["graph", "gpdm", "switching", "truth"] = Field(
+        "graph", description="graph of GPDMs (the paper's), one GPDM, switching GPDM, or the "
+                             "true poses replayed (a sanity check)")
+    particles: int = Field(1000, ge=10, le=MAX_PARTICLES, description="particles of the filter")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="seed of the particle filter")
+    out: str | None = Field(None, description=f"run file (*{RUN_SUFFIX}) to write (empty: a "
+                                              "free name under runs/)")
+    overwrite: bool = Field(False, description="replace an existing run file of that name")
+
+
+class DemoParams(_Params):
+    """Make the bundled demo: learn the walking graph, render its test capture, track it."""
+
+    particles: int = Field(1000, ge=10, le=MAX_PARTICLES, description="particles of the filter")
+
+
+class OverlayParams(_Params):
+    """Draw the tracked body (and the truth) over a run's video, as H.264 MP4 under exports/."""
+
+    run: str = Field(min_length=1, json_schema_extra=_choices("runs"), description="run id")
+    truth: bool = Field(True, description="draw the ground truth too, when the run has it")
+    overwrite: bool = Field(True, description="replace this run's previous overlay export")
+
+
+def free_name(data_dir: Path, folder: str, stem: str, suffix: str,
+              taken: Callable[[Path], bool]) -> str:
+    """``folder/stem+suffix``, or with ``-2``, ``-3``, ... until the name is not ``taken``
+    (no such file, and no queued job will write one)."""
+    candidate, n = f"{folder}/{stem}{suffix}", 1
+    while taken(data_dir / candidate):
+        n += 1
+        candidate = f"{folder}/{stem}-{n}{suffix}"
+    return candidate
+
+
+def _inside(data_dir: Path, name: str, value: str) -> Path:
+    try:
+        return inside(data_dir, value)
+    except PathOutsideError as exc:
+        raise JobParamError([(name, str(exc))], status=403) from None
+
+
+def _check_mocap(data_dir: Path, names: list[str], field: str) -> None:
+    for name in names:
+        if name in datasets.names():
+            continue
+        if not _inside(data_dir, field, name).is_file():
+            raise JobParamError([(field, f"{name!r} is neither a bundled motion "
+                                         f"({', '.join(datasets.names())}) nor a file in the "
+                                         "data folder")])
+
+
+def _check_suffix(value: str, suffix: str) -> None:
+    if not value.endswith(suffix):
+        raise JobParamError([("out", f"{value!r} must end with {suffix}")])
+
+
+def job_kinds(data_dir: Path, registry: Registry | None = None,
+              api_url: str = "") -> dict[str, JobKind]:
+    """The job kinds the API offers, bound to the data folder (and its run registry).
+
+    ``api_url`` is the REST server's address (``http://127.0.0.1:8000/``): results carry
+    absolute links to it, so a link shown in the 3D scene (another port) still downloads."""
+    data_dir = Path(data_dir).resolve()
+    registry = registry if registry is not None else Registry(data_dir)
+
+    def link(path: str) -> str:
+        return api_url.rstrip("/") + path
+
+    # -- render -----------------------------------------------------------------------------
+    def resolve_render(p: RenderParams, taken: Taken) -> RenderParams:
+        _check_mocap(data_dir, [p.mocap], "mocap")
+        if not p.out:
+            stem = Path(p.mocap).stem + (f"-{p.frames.replace(':', '-')}" if p.frames else "")
+            p.out = free_name(data_dir, "bundles", stem, "", taken)
+        _inside(data_dir, "out", p.out)
+        return p
+
+    def run_render(p: RenderParams, report: Report) -> dict:
+        path = pipeline.render(data_dir, p.mocap, p.out, p.frames, p.fps, p.seed,
+                               progress=pipeline.reporter(report, "rendering"))
+        return {"bundle": path.relative_to(data_dir).as_posix()}
+
+    # -- train ------------------------------------------------------------------------------
+    def resolve_train(p: TrainParams, taken: Taken) -> TrainParams:
+        _check_mocap(data_dir, p.mocap, "mocap")
+        if not p.out:
+            stem = f"{p.method}-" + "-".join(Path(m).stem for m in p.mocap[:3])
+            p.out = free_name(data_dir, "models", stem, MODEL_SUFFIX, taken)
+        _check_suffix(p.out, MODEL_SUFFIX)
+        _inside(data_dir, "out", p.out)
+        return p
+
+    def run_train(p: TrainParams, report: Report) -> dict:
+        path = pipeline.train(data_dir, p.mocap, p.out, p.method, p.frames, p.fps,
+                              progress=pipeline.reporter(report, "training"))
+        return {"model": path.relative_to(data_dir).as_posix()}
+
+    # -- track ------------------------------------------------------------------------------
+    def resolve_track(p: TrackParams, taken: Taken) -> TrackParams:
+        try:
+            registry.bundle_dir(p.bundle)
+        except PathOutsideError as exc:
+            raise JobParamError([("bundle", str(exc))], status=403) from None
+        except KeyError:
+            raise JobParamError([("bundle", f"no capture bundle {p.bundle!r} in the data "
+                                            "folder (a folder with video.mp4 and camera.json)")]
+                                ) from None
+        if p.model:
+            if not _inside(data_dir, "model", p.model).is_file():
+                raise JobParamError([("model", f"no model file {p.model!r} in the data folder")])
+        elif p.method != "truth":
+            raise JobParamError([("model", f"method {p.method!r} needs a model file")])
+        if not p.out:
+            stem = f"{Path(p.bundle).name}-{p.method}-seed{p.seed}"
+            p.out = free_name(data_dir, "runs", stem, RUN_SUFFIX, taken)
+        _check_suffix(p.out, RUN_SUFFIX)
+        _inside(data_dir, "out", p.out)
+        return p
+
+    def run_track(p: TrackParams, report: Report) -> dict:
+        path = pipeline.track(data_dir, p.bundle, p.model, p.out, p.method, p.particles, p.seed,
+                              progress=pipeline.reporter(report, "tracking"))
+        return run_result(path)
+
+    def run_result(path: Path) -> dict:
+        run_id = registry.id_of(path)
+        return {"run": run_id, "file": path.relative_to(data_dir).as_posix(),
+                "summary": f"/api/runs/{run_id}", "url": link(f"/?run={run_id}")}
+
+    # -- demo -------------------------------------------------------------------------------
+    def run_demo(p: DemoParams, report: Report) -> dict:
+        return run_result(data_dir / pipeline.make_demo(data_dir, report, p.particles))
+
+    # -- overlay ----------------------------------------------------------------------------
+    def resolve_overlay(p: OverlayParams, _taken: Taken) -> OverlayParams:
+        try:
+            run = registry.run(p.run)
+        except KeyError:
+            raise JobParamError([("run", f"unknown run {p.run!r}")]) from None
+        except InputError as exc:
+            raise JobParamError([("run", f"run {p.run!r} cannot be read: {exc}")]) from None
+        if run.bundle_path is None:
+            raise JobParamError([("run", f"run {p.run!r} has no capture bundle on disk")])
+        return p
+
+    def run_overlay(p: OverlayParams, report: Report) -> dict:
+        run = registry.run(p.run)
+        video = registry.video(run.bundle_path)
+        out = overlay_path(data_dir, p.run)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        frames = min(run.n_frames, video.n_frames)
+        overlay_video(run, video, out, truth=p.truth,
+                      progress=lambda done: report(done / frames,
+                                                   f"drawing frame {done}/{frames}"))
+        download = f"/api/runs/{p.run}/export/overlay.mp4"
+        return {"run": p.run, "file": out.relative_to(data_dir).as_posix(),
+                "download": download, "url": link(download)}
+
+    return {
+        "track": JobKind("Track a capture", TrackParams, run_track, resolve_track,
+                         lambda p: {"out": inside(data_dir, p.out)}),
+        "train": JobKind("Learn a model", TrainParams, run_train, resolve_train,
+                         lambda p: {"out": inside(data_dir, p.out)}),
+        "render": JobKind("Render a capture", RenderParams, run_render, resolve_render,
+                          lambda p: {"out": inside(data_dir, p.out)}),
+        "demo": JobKind("Make the demo", DemoParams, run_demo),
+        "overlay": JobKind("Export the overlay video", OverlayParams, run_overlay,
+                           resolve_overlay, lambda p: {"run": overlay_path(data_dir, p.run)}),
+    }
