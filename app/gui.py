@@ -32,6 +32,7 @@ from app.panels.coach import CoachPanel
 from app.panels.compare import ComparePanel
 from app.panels.filter import FilterPanel
 from app.panels.latent import LatentPanel
+from app.panels.link import LinkPanel, LinkState
 from app.panels.notes import NotesPanel
 from app.panels.playback import PlaybackPanel
 from app.runs import Registry, RunData
@@ -58,6 +59,8 @@ class Gui:
         self.legend = gui.add_html("")
         self.compare = ComparePanel(self.ctx, self.compare_runs)
         self.playback = PlaybackPanel(self.ctx)
+        self.link = LinkPanel(self.ctx, self.apply_link, self.link_state, registry.run_ids,
+                              VIEWS)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Latent"):
             self.latent = LatentPanel(self.ctx)
@@ -100,6 +103,26 @@ class Gui:
         self.legend.content = scene_legend(run, compared)
         self._ready = True
         self._frame_changed(self.scene.frame)
+
+    def apply_link(self, state: LinkState) -> None:
+        """Go where a link points: its run, compared runs, frame and view."""
+        if state.run is not None and (self.scene.run is None or state.run != self.scene.run.id):
+            self.run_select.value = state.run      # selects it (the dropdown's callback)
+            if self.scene.run is None or self.scene.run.id != state.run:
+                self.select_run(state.run)
+        if state.compare:
+            self.compare.select(list(state.compare))
+        if state.frame is not None:
+            self.playback.go_to(state.frame)
+        if state.view is not None:
+            self.scene.set_view(state.view)
+
+    def link_state(self) -> LinkState:
+        run = self.scene.run
+        if run is None:
+            return LinkState()
+        return LinkState(run.id, self.scene.frame, self.scene.view_name,
+                         tuple(self.compare.selected()))
 
     def _frame_changed(self, t: int) -> None:
         run = self.scene.run

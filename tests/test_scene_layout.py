@@ -23,6 +23,7 @@ from app.layout import (
     shifted_view,
     trail_segments,
 )
+from app.panels.link import LinkState, link_url, parse_link
 from app.picking import nearest_to_ray, pick_in_island, side_offset_mm
 from gpdmgraph.vision.camera import Camera
 
@@ -160,3 +161,19 @@ def test_video_padded_to_the_window_shape_is_not_stretched() -> None:
     tall = fit_to_aspect(image, 1.0)
     assert tall.shape == (64, 64, 3) and (tall[:8] == 24).all()
     assert fit_to_aspect(image, 64 / 48).shape == image.shape
+
+
+def test_links_parse_and_write_the_state() -> None:
+    runs = ["runs--a", "runs--b", "runs--c"]
+    views = ("body", "latent", "camera")
+    state = parse_link("http://h:1/?run=runs--b&frame=12&view=latent&tab=Coach"
+                       "&compare=runs--a,runs--b,nope", runs, views)
+    assert state == LinkState("runs--b", 12, "latent", ("runs--a",))
+    # hostile or stale links fall back to the defaults instead of failing
+    assert parse_link("?run=../../etc&frame=-3&view=x&compare=", runs, views) == LinkState()
+    assert parse_link("?frame=1e9x", runs, views).frame is None
+    assert parse_link("", runs, views) == LinkState()
+    url = link_url("http://h:1/?old=1", state, tab="Coach")
+    assert url == "http://h:1/?run=runs--b&frame=12&view=latent&compare=runs--a&tab=Coach"
+    assert parse_link(url, runs, views) == state
+    assert link_url("http://h:1/", LinkState()) == "http://h:1/"
