@@ -45,8 +45,8 @@ class Gui:
 
     def __init__(self, target: viser.ViserServer | viser.ClientHandle, scene: SceneView,
                  registry: Registry, store: AnnotationStore, jobs=None,
-                 start_export: ExportStarter | None = None):
-        self.ctx = Context(target, scene, registry, store, jobs, start_export)
+                 start_export: ExportStarter | None = None, api_url: str = ""):
+        self.ctx = Context(target, scene, registry, store, jobs, start_export, api_url)
         self.scene = scene
         self.registry = registry
         self._ready = False

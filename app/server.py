@@ -166,7 +166,7 @@ class AppServer:
     def _connect(self, client: viser.ClientHandle) -> None:
         scene = SceneView(client, self.registry)
         gui = Gui(client, scene, self.registry, self.store, jobs=self.jobs,
-                  start_export=self.start_overlay_export)
+                  start_export=self.start_overlay_export, api_url=self.url)
         with self._sessions_lock:
             self.sessions[client.client_id] = Session(client, scene, gui)
 

@@ -229,3 +229,45 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
         restarted.stop()
     assert len(items) == 1 and items[0]["label"] == "tracking lost"
     assert items[0]["frame"] == 12
+
+
+def test_recording_opens_offline_with_no_server(demo_data, tmp_path: Path) -> None:
+    """A run's recording, made as the Coach tab makes it, opens from disk in Chromium with
+    the network off and no server running, shows the scene and plays it."""
+    import cv2
+    from playwright.sync_api import sync_playwright
+
+    from app.recording import record_run
+    from app.runs import Registry
+
+    registry = Registry(demo_data.data_dir)
+    run = registry.run(demo_data.run_id)
+    out = record_run(registry, run, tmp_path / "recording.html")
+    assert out.stat().st_size > 100_000
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        context = browser.new_context(viewport={"width": 1000, "height": 700}, offline=True)
+        remote = []
+        context.on("request", lambda r: remote.append(r.url)
+                   if r.url.startswith(("http:", "https:", "ws:")) else None)
+        page = context.new_page()
+        page.goto(out.as_uri())
+        page.locator("canvas").first.wait_for(timeout=20000)
+        _dismiss_software_webgl_toast(page)
+        time.sleep(2.0)
+        frames = []
+        for _ in range(2):
+            png = page.locator("canvas").first.screenshot()
+            frames.append(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR))
+            time.sleep(0.25)
+        browser.close()
+    assert remote == [], f"the recording asked the network for {remote[:3]}"
+    assert frames[0].std() > 5.0, "the recording's canvas is blank"
+    assert _orange_pixels(frames[0]) > 300, "no tracked (orange) body in the recording"
+    assert np.abs(frames[0].astype(int) - frames[1]).mean() > 0.05, "the recording does not play"
+
+
+def _orange_pixels(bgr: np.ndarray) -> int:
+    """Pixels of the tracked body's orange (shaded), in a BGR image."""
+    b, g, r = (bgr[..., i].astype(int) for i in range(3))
+    return int(np.sum((r > 150) & (r - g > 50) & (g - b > 20)))

@@ -19,6 +19,7 @@ from app.gui import Gui
 from app.layout import TRAIL_FRAMES, best_particles, model_layout
 from app.picking import nearest_to_ray
 from app.plots import cursor, fixed_scales, nice_top, resampling_rule, weight_histogram
+from app.recording import recording_path
 from app.runs import Registry
 from app.scene import SceneView
 from app.stepper import LiveStepper
@@ -339,3 +340,19 @@ def test_camera_view_puts_the_video_behind_the_bodies(scene: SceneView) -> None:
         scene.set_full_window(False)
     assert scene.view_name == "body" and not scene._background_on
     assert scene._handles["camera"].visible is True and scene._handles["particles"].visible
+
+
+def test_coach_saves_an_offline_recording(scene: SceneView, tmp_path: Path) -> None:
+    gui = Gui(scene.target, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"),
+              api_url="http://127.0.0.1:9/")
+    try:
+        gui.select_run(RUN_ID)
+        gui.coach.start_recording().join(60)
+        out = recording_path(scene.registry.data_dir, RUN_ID)
+        page = out.read_text()
+        assert "__VISER_EMBED_DATA__" in page and len(page) > 100_000
+        assert (f"(http://127.0.0.1:9/api/runs/{RUN_ID}/export/recording.html)"
+                in gui.coach.record_status.content)
+        assert gui.coach.record.disabled is False
+    finally:
+        gui.close()

@@ -33,6 +33,8 @@ class Context:
     store: AnnotationStore
     jobs: object | None = None
     start_export: ExportStarter | None = None
+    api_url: str = ""
+    """The REST server's address (download links point there, not at viser's port)."""
     stop: threading.Event = field(default_factory=threading.Event)
     """Set when the tab closes: background loops of its panels end."""
 

@@ -12,6 +12,7 @@ from app.angles import angles_table, joint_angles
 from app.colors import COMPARE_RGB, TRACKED_RGB, TRUTH_RGB, hex_color, swatch_legend
 from app.panels import Context, run_javascript
 from app.plots import CURSOR_SERIES, cursor, fixed_scales, nice_top, time_range
+from app.recording import record_run, recording_path
 from app.runs import RunData
 from gpdmgraph.errors import InputError
 
@@ -54,11 +55,17 @@ class CoachPanel:
             self.export = gui.add_button("Make overlay MP4")
             self.export_bar = gui.add_progress_bar(0.0, visible=False)
             self.export_status = gui.add_markdown("")
+            self.record = gui.add_button("Save offline recording (HTML)",
+                                         hint="the 3D scene over time, with the compared "
+                                              "runs, as one page that opens without the server")
+            self.record_bar = gui.add_progress_bar(0.0, visible=False)
+            self.record_status = gui.add_markdown("")
         self._angles: tuple[np.ndarray, np.ndarray | None] | None = None
         self._x = np.zeros(0)
         self._curves: list[tuple[str, np.ndarray]] = []
         self._diffs: list[np.ndarray] = []
         self.export.on_click(lambda event: self._export(event.client))
+        self.record.on_click(lambda _: self.start_recording())
         self.full.on_click(lambda event: self.toggle_full_window(event.client))
 
     def set_run(self, run: RunData) -> None:
@@ -158,6 +165,39 @@ class CoachPanel:
         self.export_bar.visible = True
         threading.Thread(target=self._watch_export, args=(job_id, run.id), daemon=True,
                          name="gpdmgraph-export-watch").start()
+
+    def start_recording(self) -> threading.Thread | None:
+        """Write the run's offline recording in the background (progress below the button)."""
+        run = self.ctx.scene.run
+        if run is None:
+            return None
+        compare = [other.id for other in self.ctx.scene.compared]
+        self.record.disabled = True
+        self.record_bar.visible = True
+        worker = threading.Thread(target=self._record, args=(run, compare), daemon=True,
+                                  name="gpdmgraph-recording")
+        worker.start()
+        return worker
+
+    def _record(self, run: RunData, compare: list[str]) -> None:
+        out = recording_path(self.ctx.registry.data_dir, run.id)
+
+        def progress(done: int, total: int) -> None:
+            self.record_bar.value = 100.0 * done / total
+            self.record_status.content = f"recording frame {done}/{total}"
+
+        try:
+            record_run(self.ctx.registry, run, out, compare=compare, progress=progress)
+        except Exception as exc:  # shown in one line: the tab stays usable
+            self.record_status.content = f"**recording failed**: {exc}"
+        else:
+            url = f"{self.ctx.api_url.rstrip('/')}/api/runs/{run.id}/export/recording.html"
+            size = out.stat().st_size / 1e6
+            self.record_status.content = (f"[download the recording]({url}) ({size:.1f} MB; "
+                                          "opens in a browser, offline)")
+        finally:
+            self.record.disabled = False
+            self.record_bar.visible = False
 
     def _watch_export(self, job_id: str, run_id: str) -> None:
         while not self.ctx.stop.is_set():

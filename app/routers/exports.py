@@ -7,6 +7,7 @@ from fastapi.responses import FileResponse, PlainTextResponse, Response
 
 from app.exports import markers_csv, overlay_path
 from app.jobs import JobParamError
+from app.recording import recording_path
 from app.routers.deps import Run, State, bundle_of
 from app.routers.jobs import param_error
 
@@ -40,6 +41,17 @@ def export_overlay(state: State, run: Run) -> FileResponse:
         raise HTTPException(404, f"no overlay video of run {run.id!r} yet: start one with "
                                  f"POST /api/runs/{run.id}/export/overlay")
     return FileResponse(out, media_type="video/mp4", filename=out.name)
+
+
+@router.get("/runs/{run_id}/export/recording.html")
+def export_recording(state: State, run: Run) -> FileResponse:
+    """The offline recording of the run's 3D scene (one HTML page, made from the scene's Coach
+    tab; 404 until there is one, or when the run changed since)."""
+    out = recording_path(state.data_dir, run.id)
+    if not out.is_file() or out.stat().st_mtime < run.mtime:
+        raise HTTPException(404, f"no recording of run {run.id!r} yet: make one in the "
+                                 "3D scene's Coach tab")
+    return FileResponse(out, media_type="text/html", filename=out.name)
 
 
 @router.get("/exports/annotations.csv")
