@@ -8,9 +8,9 @@ wait for it. Each run is a fresh filter with the same seed; the particle counts 
 them, and one untimed warm-up run at each count goes first.
 
 Per particle count it prints the frames/s of the 5 runs (median, and min-max), then the median
-over runs of: wall ms per frame, the process's CPU ms per frame (both threads; CPU time is what
-another engineer's load on the machine does not inflate), each stage's mean ms, and the wall
-microseconds per particle (ms per frame / particles).
+over runs of: wall ms per frame, the process's CPU ms per frame (both threads), each stage's
+mean wall ms and the tracking thread's CPU ms in it (CPU time is what other processes' load on
+a shared machine inflates much less), and microseconds per particle (ms per frame / particles).
 
     python benchmarks/bench_tracking.py                  # 1000 particles, 60 frames, 5 runs
     python benchmarks/bench_tracking.py --scaling        # 250, 500, 1000, 2000, 4000 particles
@@ -78,10 +78,12 @@ def track_once(model, bundle_path: Path, particles: int) -> dict:
             run = pf.run()
             cpu = time.process_time() - cpu
     stage_ms = 1000.0 * run["stage_seconds"].mean(axis=0)
+    stage_cpu_ms = 1000.0 * pf.cpu_seconds / run.n_frames
     return {"particles": particles, "fps": run.fps,
             "wall_ms": 1000.0 * run.seconds / run.n_frames,
             "cpu_ms": 1000.0 * cpu / run.n_frames,
             "stages_ms": dict(zip(STAGES, stage_ms.tolist(), strict=True)),
+            "stages_cpu_ms": dict(zip(STAGES, stage_cpu_ms.tolist(), strict=True)),
             "error_mm": float(run["error_mm"].mean())}
 
 
@@ -93,7 +95,12 @@ def summarise(runs: list[dict]) -> dict:
     return {"particles": runs[0]["particles"], "fps": median(fps), "fps_min": min(fps),
             "fps_max": max(fps), "wall_ms": wall, "cpu_ms": median(r["cpu_ms"] for r in runs),
             "stages_ms": {k: median(r["stages_ms"][k] for r in runs) for k in runs[0]["stages_ms"]},
+            "stages_cpu_ms": {k: median(r["stages_cpu_ms"][k] for r in runs)
+                              for k in runs[0]["stages_cpu_ms"]},
             "us_per_particle": 1000.0 * wall / runs[0]["particles"],
+            "cpu_us_per_particle": 1000.0 * sum(median(r["stages_cpu_ms"][k] for r in runs)
+                                                for k in runs[0]["stages_cpu_ms"])
+            / runs[0]["particles"],
             "error_mm": median(r["error_mm"] for r in runs)}
 
 
@@ -101,15 +108,20 @@ def table(rows: list[dict], frames: int, n_runs: int) -> str:
     """The Markdown table of :func:`summarise` rows."""
     stages = list(rows[0]["stages_ms"])
     head = (["particles", f"frames/s (median, min-max of {n_runs})", "ms per frame",
-             "CPU ms per frame"] + [f"{s} ms" for s in stages] + ["us per particle", "error mm"])
+             "process CPU ms per frame"] + [f"{s} ms" for s in stages]
+            + ["us per particle", "error mm"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = ([str(r["particles"]), f"{r['fps']:.1f} ({r['fps_min']:.1f}-{r['fps_max']:.1f})",
                   f"{r['wall_ms']:.2f}", f"{r['cpu_ms']:.2f}"]
-                 + [f"{r['stages_ms'][s]:.2f}" for s in stages]
-                 + [f"{r['us_per_particle']:.2f}", f"{r['error_mm']:.1f}"])
+                 + [f"{r['stages_ms'][s]:.2f} ({r['stages_cpu_ms'][s]:.2f})" for s in stages]
+                 + [f"{r['us_per_particle']:.2f} ({r['cpu_us_per_particle']:.2f})",
+                    f"{r['error_mm']:.1f}"])
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + f"\n\n{frames} frames of the walking test motion per run."
+    return ("\n".join(lines) + f"\n\n{frames} frames of the walking test motion per run; medians "
+            "over the runs. Stage columns: wall ms per frame (the tracking thread's CPU ms). "
+            "us per particle: wall ms per frame / particles (the stages' CPU, the same way). "
+            "Process CPU includes the worker thread that observes the next frame.")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -199,6 +199,10 @@ class ParticleFilter:
         self.truth_poses = None if truth_poses is None else np.asarray(truth_poses, float)
         self.n_frames = len(observations)
         self.records: list[FrameRecord] = []
+        self.cpu_seconds = np.zeros(len(STAGES))
+        """CPU seconds of this thread spent in each stage, summed over the filter's frames (the
+        wall seconds per frame are in the records): what a benchmark on a shared machine
+        compares, as other processes' load inflates it much less than wall time."""
         self.frame = 0
         self.stage = 0
         self._state: dict[str, np.ndarray] | None = None
@@ -248,6 +252,7 @@ class ParticleFilter:
             self.height_offset = self._height_offset(marks)
             self._map()
         self.records = []
+        self.cpu_seconds[:] = 0.0
         self.frame = 0
         self.stage = 0
         self._pending = {"seconds": np.zeros(len(STAGES))}
@@ -349,9 +354,10 @@ class ParticleFilter:
 
     def _run_stage(self) -> tuple[float, FrameRecord | None]:
         """Run the next stage; its seconds, and the frame's record when it completed one."""
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         getattr(self, "_" + STAGES[self.stage])()
         seconds = time.perf_counter() - start
+        self.cpu_seconds[self.stage] += time.thread_time() - start_cpu
         self._pending["seconds"][self.stage] = seconds
         self.stage += 1
         return seconds, self._finish_frame() if self.stage == len(STAGES) else None

@@ -37,43 +37,51 @@ _CALVES = (CONE_NAMES.index("lcalf"), CONE_NAMES.index("rcalf"))
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
+def _index(x, size):
+    """Index into a 1-px padded axis of ``size`` of the nearest pixel to image coordinate x:
+    ``clip(rint(x) + 1, 0, size - 1)`` as the numpy gather computes it, clamped before the
+    conversion (so off the map, and NaN, read the border) and without branches."""
+    return int(np.rint(min(max(x, F32(-1.0)), F32(size - 2)))) + 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
 def _read(padded, x, y):
-    """Nearest-pixel value of a 1-px padded map at image point (x, y); off the map (or NaN)
-    reads the border, as the numpy gather's clipping does."""
+    """Nearest-pixel value of a 1-px padded map at image point (x, y)."""
     h, w = padded.shape
-    ix = 0
-    iy = 0
-    if x > -2.0 and x < w:
-        ix = min(max(int(np.rint(x)) + 1, 0), w - 1)
-    if y > -2.0 and y < h:
-        iy = min(max(int(np.rint(y)) + 1, 0), h - 1)
-    return padded[iy, ix]
+    return padded[_index(y, h), _index(x, w)]
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start, occ_index):
-    """Mean (1 - edge)^2 over the visible points on pose p's cones' two long sides."""
+def _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start, occ_index, near):
+    """Mean (1 - edge)^2 over the visible points on pose p's cones' two long sides.
+
+    ``near`` (4,) is scratch space for the occluders of one cone that are nearer the camera
+    (only those can hide its points)."""
     one = F32(1.0)
     half_f = F32(0.5)
     total = 0.0
     count = 0.0
     k = t_edge.shape[0]
     for c in range(10):
+        n_near = 0
+        for j in range(occ_start[c], occ_start[c + 1]):
+            if depth[p, occ_index[j]] < depth[p, c]:
+                near[n_near] = occ_index[j]
+                n_near += 1
         sx, sy = start[p, c, 0], start[p, c, 1]
         ux, uy = axis[p, c, 0], axis[p, c, 1]
+        ln, start_r, dr = length[p, c], r0[p, c], r1[p, c] - r0[p, c]
         for side in range(2):
             s = F32(-1.0) if side == 0 else one
             for i in range(k):
                 t = t_edge[i]
-                along = length[p, c] * t
-                across = (r0[p, c] + (r1[p, c] - r0[p, c]) * t) * s
+                along = ln * t
+                across = (start_r + dr * t) * s
                 x = sx + along * ux - across * uy
                 y = sy + along * uy + across * ux
                 hidden = False
-                for j in range(occ_start[c], occ_start[c + 1]):
-                    o = occ_index[j]
-                    if not depth[p, o] < depth[p, c]:
-                        continue
+                for j in range(n_near):
+                    o = near[j]
                     ox, oy = axis[p, o, 0], axis[p, o, 1]
                     dx = x - start[p, o, 0]
                     dy = y - start[p, o, 1]
@@ -92,8 +100,10 @@ def _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start, occ_i
 
 
 @numba.njit(cache=True, nogil=True)
-def _outside(p, start, axis, length, r0, r1, fg_soft, t_fill, s_fill):
-    """Share of pose p's projected area (area weighted over cones) off the foreground."""
+def _outside(p, start, axis, length, r0, r1, fg_soft, t_fill, s_fill, values):
+    """Share of pose p's projected area (area weighted over cones) off the foreground.
+    ``values`` (len(t_fill),) is scratch space: the reads of one cone, made in a loop without
+    branches, then summed."""
     one = F32(1.0)
     n = t_fill.shape[0]
     off_area = 0.0
@@ -101,13 +111,17 @@ def _outside(p, start, axis, length, r0, r1, fg_soft, t_fill, s_fill):
     for c in range(10):
         sx, sy = start[p, c, 0], start[p, c, 1]
         ux, uy = axis[p, c, 0], axis[p, c, 1]
-        fg = 0.0
+        ln, start_r, dr = length[p, c], r0[p, c], r1[p, c] - r0[p, c]
         for i in range(n):
             t = t_fill[i]
-            along = length[p, c] * t
-            across = (r0[p, c] + (r1[p, c] - r0[p, c]) * t) * s_fill[i]
-            fg += _read(fg_soft, sx + along * ux - across * uy, sy + along * uy + across * ux)
-        area = length[p, c] * (r0[p, c] + r1[p, c])
+            along = ln * t
+            across = (start_r + dr * t) * s_fill[i]
+            values[i] = _read(fg_soft, sx + along * ux - across * uy,
+                              sy + along * uy + across * ux)
+        fg = 0.0
+        for i in range(n):
+            fg += values[i]
+        area = ln * (r0[p, c] + r1[p, c])
         off_area += (one - F32(fg / n)) * area
         area_sum += area
     return off_area / max(area_sum, 1e-6)
@@ -176,11 +190,13 @@ def cone_costs(start, end, axis, length, r0, r1, depth, hands, edges, fg_soft, f
     n_poses = start.shape[0]
     out = np.empty((n_poses, 4), np.float32)
     margin = np.empty(qx.shape[0], np.float32)
+    near = np.empty(4, np.int64)
+    values = np.empty(t_fill.shape[0], np.float32)
     occ_start, occ_index = _OCC_START, _OCC_INDEX
     for p in range(n_poses):
         out[p, 0] = _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start,
-                          occ_index)
-        out[p, 1] = _outside(p, start, axis, length, r0, r1, fg_soft, t_fill, s_fill)
+                          occ_index, near)
+        out[p, 1] = _outside(p, start, axis, length, r0, r1, fg_soft, t_fill, s_fill, values)
         out[p, 2] = _uncovered(p, start, axis, length, r0, r1, hands, qx, qy, half, margin)
         out[p, 3] = _ground(p, end, floor_px, cap)
     return out
