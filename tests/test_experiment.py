@@ -19,21 +19,24 @@ def cluster():
 
 
 def test_cell_runs_on_a_dask_cluster_and_resumes(cluster, tmp_path):
-    cell = Cell("walking", "gpdm", 0)
-    results = run_cells([cell], tmp_path, particles=40, scheduler=cluster.scheduler_address)
+    cell = Cell("walking", 0)
+    results = run_cells([cell], tmp_path, particles=40, methods=("gpdm",),
+                        scheduler=cluster.scheduler_address)
     assert len(results) == 1
     result = results[0]
     assert result["protocol"] == "walking" and result["method"] == "gpdm"
-    assert result["frames"] == 150 and result["particles"] == 40
+    assert result["frames"] == 120 and result["particles"] == 40
+    assert result["failed"] == (result["max_error_mm"] > 150.0)
     assert 0.0 < result["mean_error_mm"] < 1000.0
     assert 0.0 < result["root_error_mm"] < 1000.0 and 0.0 < result["pose_error_mm"] < 1000.0
     path = tmp_path / "cells" / "walking-gpdm-s0.json"
     assert json.loads(path.read_text()) == result
     stamp = path.stat().st_mtime_ns
-    again = run_cells([cell], tmp_path, particles=40, workers=1)
+    again = run_cells([cell], tmp_path, particles=40, methods=("gpdm",), workers=1)
     assert again == [result] and path.stat().st_mtime_ns == stamp
     rows, markdown = table(collect(tmp_path))
     assert "walking" in markdown and "44.16" in markdown
+    assert f"failed {int(result['failed'])}/1" in markdown
     assert rows and rows[0]["root_error_mm"] == pytest.approx(result["root_error_mm"])
     split = f"{result['root_error_mm']:.1f} / {result['pose_error_mm']:.1f}"
     assert f"| walking | {split} | — | — |" in markdown

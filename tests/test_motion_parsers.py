@@ -75,11 +75,19 @@ def test_bvh_markers_are_plausible():
 def test_protocols_give_60hz_training_and_test_motions():
     walking = datasets.protocol("walking")
     train = walking.training_motions()
-    assert [m.n_frames for m in train] == [158, 165]
+    assert [m.n_frames for m in train] == [158, 165, 138]
     test = walking.test_motion()
-    assert test.n_frames == 150 and test.fps == 60
+    assert test.n_frames == 120 and test.fps == 60
+    # The held-back end of the take: the test starts on the frame after training's last.
+    step = train[2].frame_numbers[1] - train[2].frame_numbers[0]   # 2 source frames at 60 Hz
+    assert test.frame_numbers[0] == train[2].frame_numbers[-1] + step
     gesture = datasets.protocol("gesture")
-    assert gesture.training_motions()[0].n_frames == 420
+    assert gesture.training_motions()[0].n_frames == 720
     assert gesture.test_motion().n_frames == 150
+    across = datasets.protocol("walking_across_takes")
+    assert [m.n_frames for m in across.training_motions()] == [158, 165]
+    assert across.test_motion().n_frames == 150
+    moves = datasets.protocol("gesture_new_moves")
+    assert moves.training_motions()[0].n_frames == 420 and moves.test_motion().n_frames == 150
     jogging = datasets.protocol("jogging")
     assert sum(m.n_frames for m in jogging.training_motions()) == 125 + 131 + 123

@@ -46,12 +46,16 @@ def run_reconstruction(args: argparse.Namespace) -> dict:
 def add_tracking(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "tracking", help="graph vs GPDM vs switching GPDM: tracking error (Table 3, Figs. 6, 7)",
-        description="For each protocol x method x seed: render the test capture, train the "
-                    "model from scratch, track with the particle filter, evaluate. Cells run in "
-                    "parallel processes (or on a Dask cluster with --scheduler) and a finished "
-                    "cell in DIR/cells is not recomputed. Writes DIR/table.md beside the "
-                    "paper's Table 3, DIR/tracking_errors.png (Fig. 6) and "
-                    "DIR/tracking_transitions.png (Fig. 7).")
+        description="For each protocol x seed: render the test capture once, train the models "
+                    "from scratch with the seed, and track the render with each method and the "
+                    "same seed, so that methods pair up seed by seed. Cells run on Dask (a "
+                    "LocalCluster here, or --scheduler ADDRESS); a finished result in DIR/cells "
+                    "is not recomputed. Writes DIR/table.md (Table 3 beside the paper's: mean, "
+                    "median, 95%% bootstrap interval, failure rate, the graph's paired "
+                    "difference against each baseline; the generalisation protocols in a second "
+                    "table), DIR/tracking_errors.png (Fig. 6) and DIR/tracking_transitions.png "
+                    "(Fig. 7). The default run (5 protocols x 10 seeds x 3 methods) takes hours "
+                    "on a 2-core machine; see the README for the measured time.")
     add_tracking_arguments(parser)
     add_json_flag(parser)
     parser.set_defaults(func=run_tracking)
@@ -59,34 +63,46 @@ def add_tracking(subparsers: argparse._SubParsersAction) -> None:
 
 def add_tracking_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``gpdmgraph experiment tracking`` (run by gpdmgraph.experiments.tracking)."""
-    parser.add_argument("--seeds", type=int, default=3, help="seeds per cell (default 3)")
+    parser.add_argument("--seeds", type=int, default=tracking.SEEDS,
+                        help=f"seeds per protocol, 0..N-1 (default {tracking.SEEDS})")
     parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
     parser.add_argument("--protocols", nargs="+", choices=tracking.PROTOCOLS,
-                        default=list(tracking.PROTOCOLS))
+                        default=list(tracking.PROTOCOLS),
+                        help="protocols (default all: walking, jogging, gesture and the "
+                             "generalisation ones walking_across_takes, gesture_new_moves)")
     parser.add_argument("--methods", nargs="+", choices=tracking.METHODS,
-                        default=list(tracking.METHODS))
+                        default=list(tracking.METHODS), help="methods (default all three)")
     parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
-                        help="results folder; finished cells there are not recomputed")
-    parser.add_argument("--workers", type=int, help="parallel processes (default: CPU count)")
+                        help="results folder; finished results there are not recomputed")
+    parser.add_argument("--workers", type=int,
+                        help="worker processes of the local Dask cluster (default: one per "
+                             "core, at most one per cell)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run the cells on this Dask distributed scheduler instead")
+                        help="run the cells on the Dask cluster of this scheduler (e.g. "
+                             "tcp://10.0.0.5:8786) instead of a local one")
 
 
 def run_tracking(args: argparse.Namespace) -> dict:
     """Run ``gpdmgraph experiment tracking`` and return its result (one row per protocol and
-    method, the Markdown table and the figure paths)."""
+    method, the Markdown tables, the figure paths and the wall time)."""
+    import time
+
     from gpdmgraph.cli.output import progress_callback
 
-    todo = tracking.cells(args.protocols, args.methods, args.seeds)
-    update, close = progress_callback(len(todo), "cells")
+    start = time.perf_counter()
+    todo = tracking.cells(args.protocols, args.seeds)
+    update, close = progress_callback(len(todo) * len(args.methods), "runs")
     finished = []
     try:
-        tracking.run_cells(todo, args.out, args.particles, args.workers, args.scheduler,
-                  on_done=lambda r: (finished.append(r), update(len(finished))))
+        tracking.run_cells(todo, args.out, args.particles, args.methods, args.workers,
+                           args.scheduler,
+                           on_done=lambda r: (finished.append(r), update(len(finished))))
     finally:
         close()
     result = tracking.report(args.out)
+    result["seconds"] = round(time.perf_counter() - start, 1)
     print(result["table"], file=sys.stderr)
+    print(f"{len(finished)} runs in {result['seconds']:.0f} s", file=sys.stderr)
     return result
 
 

@@ -85,16 +85,30 @@ class Protocol:
 
 
 PROTOCOLS: dict[str, Protocol] = {
-    "walking": Protocol("walking", (Clip("07_01"), Clip("07_02")), Clip("07_05", (1, 150))),
+    "walking": Protocol("walking", (Clip("07_01"), Clip("07_02"), Clip("07_05", (1, 138))),
+                        Clip("07_05", (139, 258))),
     "jogging": Protocol("jogging", (Clip("jog_014"), Clip("jog_015"), Clip("jog_016")),
                         Clip("jog_017")),
-    "gesture": Protocol("gesture", (Clip("135_06", (1, 420)),), Clip("135_06", (421, 570))),
+    "gesture": Protocol("gesture", (Clip("135_06", (1, 720)),), Clip("135_06", (721, 870))),
+    "walking_across_takes": Protocol("walking_across_takes", (Clip("07_01"), Clip("07_02")),
+                                     Clip("07_05", (1, 150))),
+    "gesture_new_moves": Protocol("gesture_new_moves", (Clip("135_06", (1, 420)),),
+                                  Clip("135_06", (421, 570))),
 }
-"""ARCHITECTURE section 5: the paper's Table 2 adapted to the bundled data."""
+"""ARCHITECTURE section 5 (protocols v2): the paper's Table 2 adapted to the bundled data.
+
+``walking``, ``jogging`` and ``gesture`` are the main protocols: as in the paper, the test is the
+held-back end of a training take (or, for jogging, a clip of the same recording session), so the
+test poses are ones the models have seen the like of. ``walking_across_takes`` (test on another
+take, a slower walker) and ``gesture_new_moves`` (test moves that are not in the training part)
+keep generalisation visible in a second table."""
+
+MAIN_PROTOCOLS = ("walking", "jogging", "gesture")
+GENERALISATION_PROTOCOLS = ("walking_across_takes", "gesture_new_moves")
 
 
 def protocol(name: str) -> Protocol:
-    """One of "walking", "jogging", "gesture"."""
+    """One of :data:`PROTOCOLS` by name ("walking", "jogging", "gesture", ...)."""
     if name not in PROTOCOLS:
         raise InputError(f"unknown protocol {name!r}; known: {', '.join(PROTOCOLS)}")
     return PROTOCOLS[name]

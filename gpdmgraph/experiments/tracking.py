@@ -1,11 +1,14 @@
-"""The tracking experiment (the paper's Table 3, Figs. 6 and 7): protocols x methods x seeds.
+"""The tracking experiment (the paper's Table 3, Figs. 6 and 7): protocols x seeds x methods.
 
-Each cell renders the protocol's test motion with its seed, trains its model from scratch
-(``graph`` and ``switching`` a GPDM graph, ``gpdm`` one GPDM), tracks, and writes
-``cells/<protocol>-<method>-s<seed>.json`` (plus the run files). A finished cell is not
-recomputed, so an interrupted experiment resumes. Cells run in parallel processes, or on a Dask
-distributed cluster given its scheduler address. ``report`` turns the cell files into the
-Markdown table, the per-frame error curves (Fig. 6) and the particles-per-space picture (Fig. 7).
+A *cell* is one protocol and seed. It renders the protocol's test motion once with its seed,
+trains the models from scratch with that seed (one GPDM graph, which ``graph`` and ``switching``
+both track with, and one GPDM for ``gpdm``), and tracks the one render with each method and the
+same filter seed, so that the methods' errors pair up seed by seed. Each method's result goes to
+``cells/<protocol>-<method>-s<seed>.json`` (plus the run files); a finished result is not
+recomputed, so an interrupted experiment resumes. Cells run on Dask: a ``LocalCluster`` on this
+machine, or the cluster at a scheduler address. ``report`` turns the results into the tables
+(mean, median, 95 % bootstrap interval, failure rate, paired differences of the graph against
+each baseline), the per-frame error curves (Fig. 6) and the particles-per-space picture (Fig. 7).
 """
 
 from __future__ import annotations
@@ -13,8 +16,8 @@ from __future__ import annotations
 import json
 import os
 import time
+import uuid
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,14 +26,20 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
+from gpdmgraph.experiments import statistics
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import evaluate_run
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.track.session import track_bundle
 
-PROTOCOLS = ("walking", "jogging", "gesture")
+PROTOCOLS = datasets.MAIN_PROTOCOLS + datasets.GENERALISATION_PROTOCOLS
 METHODS = ("graph", "gpdm", "switching")
+SEEDS = 10
+"""Seeds per cell by default: three could not tell the methods apart (one cell's seeds ranged
+58-115 mm)."""
+FAILURE_MM = 150.0
+"""A run fails when some frame's error is above this (the tracker has lost the body)."""
 PAPER_TABLE3 = {"walking": {"gpdm": 44.16, "switching": 56.09, "graph": 40.88},
                 "jogging": {"gpdm": 57.21, "switching": 57.55, "graph": 53.26},
                 "gesture": {"gpdm": 17.80, "switching": 16.33, "graph": 13.23}}
@@ -39,21 +48,25 @@ PAPER_TABLE3 = {"walking": {"gpdm": 44.16, "switching": 56.09, "graph": 40.88},
 
 @dataclass(frozen=True)
 class Cell:
-    """One protocol x method x seed of the experiment."""
+    """One protocol x seed of the experiment: one render, tracked by every method."""
 
     protocol: str
-    method: str
     seed: int
 
     @property
     def name(self) -> str:
-        return f"{self.protocol}-{self.method}-s{self.seed}"
+        return f"{self.protocol}-s{self.seed}"
+
+    def result_name(self, method: str) -> str:
+        return f"{self.protocol}-{method}-s{self.seed}"
 
 
-def cells(protocols: Sequence[str] = PROTOCOLS, methods: Sequence[str] = METHODS,
-          seeds: int = 3) -> list[Cell]:
-    """Every cell, slowest protocols first so the pool stays busy."""
-    return [Cell(p, m, s) for p in protocols for s in range(seeds) for m in methods]
+def cells(protocols: Sequence[str] = PROTOCOLS, seeds: int = SEEDS) -> list[Cell]:
+    """Every cell, the slowest protocols (gesture: most training frames) first, so that the
+    workers stay busy to the end."""
+    order = sorted(protocols, key=lambda p: -sum(
+        c.frames[1] - c.frames[0] if c.frames else 400 for c in datasets.protocol(p).train))
+    return [Cell(p, s) for p in order for s in range(seeds)]
 
 
 def train_model(protocol: str, method: str, seed: int = 0):
@@ -65,65 +78,102 @@ def train_model(protocol: str, method: str, seed: int = 0):
                        "gpdm" if method == "gpdm" else "graph", SegmentSettings(seed=seed))
 
 
-def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000) -> dict[str, Any]:
-    """Render, train, track and evaluate one cell; write and return its result JSON."""
-    from gpdmgraph.graph.io import save_model
+def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
+             methods: Sequence[str] = METHODS) -> list[dict[str, Any]]:
+    """Render, train, track and evaluate one cell for each method; write and return the results
+    (results already on disk are read, not recomputed)."""
+    from gpdmgraph.graph.io import load_model, save_model
 
     out = Path(out_dir) / "cells"
     out.mkdir(parents=True, exist_ok=True)
-    result_path = out / f"{cell.name}.json"
-    if result_path.is_file():
-        return json.loads(result_path.read_text())
-    start = time.perf_counter()
-    model = train_model(cell.protocol, cell.method, cell.seed)
-    train_seconds = time.perf_counter() - start
-    model_path = save_model(model, out / f"{cell.name}.gpdmgraph.npz")
-    motion = datasets.protocol(cell.protocol).test_motion()
-    bundle = render_motion(motion, out / f"{cell.name}-bundle", seed=cell.seed, spec=model.spec)
-    run = track_bundle(bundle, model_path, cell.method, FilterSettings(particles=particles),
-                       cell.seed, out / cell.name)
-    errors = evaluate_run(run)
-    result = {"protocol": cell.protocol, "method": cell.method, "seed": cell.seed,
-              "particles": particles, "frames": run.n_frames,
-              "spaces": run.header["spaces"],
-              **{key: errors[key] for key in ("mean_error_mm", "root_error_mm",
-                                              "pose_error_mm", "median_error_mm")},
-              "train_seconds": round(train_seconds, 2), "track_seconds": round(run.seconds, 2),
-              "fps": round(run.fps, 2), "run": str(out / f"{cell.name}.run.npz")}
-    _write_json(result_path, result)
-    return result
+    results, models, bundle = {}, {}, None
+    for method in methods:
+        path = out / f"{cell.result_name(method)}.json"
+        if path.is_file():
+            results[method] = json.loads(path.read_text())
+            continue
+        kind = "gpdm" if method == "gpdm" else "graph"
+        model_path = out / f"{cell.protocol}-{kind}-s{cell.seed}.gpdmgraph.npz"
+        train_seconds = 0.0
+        if kind not in models:
+            if model_path.is_file():
+                models[kind] = load_model(model_path)
+            else:
+                start = time.perf_counter()
+                models[kind] = train_model(cell.protocol, kind, cell.seed)
+                train_seconds = time.perf_counter() - start
+                save_model(models[kind], model_path, {"train_seconds": train_seconds})
+        if bundle is None:
+            bundle = out / f"{cell.name}-bundle"
+            if not (bundle / "camera.json").is_file():
+                render_motion(datasets.protocol(cell.protocol).test_motion(), bundle,
+                              seed=cell.seed, spec=models[kind].spec)
+        run = track_bundle(bundle, model_path, method, FilterSettings(particles=particles),
+                           cell.seed, out / cell.result_name(method))
+        errors = evaluate_run(run)
+        per_frame = np.asarray(errors["per_frame_mm"])
+        result = {"protocol": cell.protocol, "method": method, "seed": cell.seed,
+                  "particles": particles, "frames": run.n_frames,
+                  "spaces": run.header["spaces"],
+                  **{key: errors[key] for key in ("mean_error_mm", "root_error_mm",
+                                                  "pose_error_mm", "median_error_mm")},
+                  "max_error_mm": round(float(per_frame.max()), 2),
+                  "failed": bool(per_frame.max() > FAILURE_MM),
+                  "jumps": int(run["jumps"].sum()),
+                  "train_seconds": round(train_seconds, 2),
+                  "track_seconds": round(run.seconds, 2), "fps": round(run.fps, 2),
+                  "run": str(out / f"{cell.result_name(method)}.run.npz")}
+        _write_json(path, result)
+        results[method] = result
+    return [results[m] for m in methods]
+
+
+def _finished(cell: Cell, out_dir: str | Path, methods: Sequence[str]) -> bool:
+    return all((Path(out_dir) / "cells" / f"{cell.result_name(m)}.json").is_file()
+               for m in methods)
 
 
 def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
-              workers: int | None = None, scheduler: str | None = None,
+              methods: Sequence[str] = METHODS, workers: int | None = None,
+              scheduler: str | None = None,
               on_done: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
-    """Run cells in parallel processes (or on the Dask cluster at ``scheduler``)."""
+    """Run cells on Dask: the cluster at ``scheduler``, or a ``LocalCluster`` of ``workers``
+    single-threaded processes (default: one per core, at most one per cell). Finished cells
+    are read from disk without starting a cluster."""
     results: list[dict[str, Any]] = []
 
-    def done(result: dict) -> None:
-        results.append(result)
-        if on_done is not None:
-            on_done(result)
+    def done(cell_results: list[dict]) -> None:
+        for result in cell_results:
+            results.append(result)
+            if on_done is not None:
+                on_done(result)
 
-    if scheduler is not None:
-        from dask.distributed import Client
-        from dask.distributed import as_completed as dask_completed
+    pending = []
+    for cell in todo:
+        if _finished(cell, out_dir, methods):
+            done(run_cell(cell, out_dir, particles, methods))
+        else:
+            pending.append(cell)
+    if not pending:
+        return results
+    from dask.distributed import Client, LocalCluster, as_completed
 
-        with Client(scheduler) as client:
-            futures = [client.submit(run_cell, c, str(out_dir), particles, key=c.name, pure=False)
-                       for c in todo]
-            for future in dask_completed(futures):
+    cluster = None
+    if scheduler is None:
+        n = workers or max(1, min(len(pending), os.cpu_count() or 1))
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, host="127.0.0.1")
+    try:
+        with Client(scheduler if scheduler is not None else cluster) as client:
+            token = uuid.uuid4().hex[:8]
+            futures = [client.submit(run_cell, c, str(out_dir), particles, tuple(methods),
+                                     key=f"cell-{c.name}-{token}", pure=False)
+                       for c in pending]
+            for future in as_completed(futures):
                 done(future.result())
-        return results
-    workers = workers or max(1, min(len(todo), os.cpu_count() or 1))
-    if workers == 1:
-        for c in todo:
-            done(run_cell(c, out_dir, particles))
-        return results
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run_cell, c, str(out_dir), particles) for c in todo]
-        for future in as_completed(futures):
-            done(future.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
     return results
 
 
@@ -134,36 +184,47 @@ def collect(out_dir: str | Path) -> list[dict[str, Any]]:
 
 
 def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]:
-    """Rows (one per protocol and method: mean over seeds) and the Markdown table beside the
-    paper's Table 3, then a second table splitting each mean into root and pose error."""
+    """Rows (one per protocol and method, see :func:`statistics.summarise`, plus the graph's
+    paired differences against each baseline) and the Markdown tables: Table 3 on the main
+    protocols beside the paper's, the same on the generalisation protocols, and where the error
+    is (root / pose)."""
     rows = []
     for protocol in PROTOCOLS:
+        mine = {m: [r for r in results if r["protocol"] == protocol and r["method"] == m]
+                for m in METHODS}
         for method in METHODS:
-            mine = [r for r in results if r["protocol"] == protocol and r["method"] == method]
-            if not mine:
+            if not mine[method]:
                 continue
-            errors = [r["mean_error_mm"] for r in mine]
-            row = {"protocol": protocol, "method": method, "seeds": len(errors),
-                   "mean_error_mm": round(float(np.mean(errors)), 2),
-                   "std_error_mm": round(float(np.std(errors)), 2),
-                   "paper_mm": PAPER_TABLE3[protocol][method]}
-            if all("root_error_mm" in r for r in mine):   # cells of older runs lack the split
+            row = {"protocol": protocol, "method": method, **statistics.summarise(mine[method]),
+                   "paper_mm": PAPER_TABLE3.get(protocol, {}).get(method)}
+            if all("root_error_mm" in r for r in mine[method]):
                 for key in ("root_error_mm", "pose_error_mm"):
-                    row[key] = round(float(np.mean([r[key] for r in mine])), 2)
+                    row[key] = round(float(np.mean([r[key] for r in mine[method]])), 2)
+            if method != "graph" and mine["graph"]:
+                row["graph_minus_this"] = statistics.paired_difference(mine["graph"],
+                                                                       mine[method])
             rows.append(row)
-    paper = {p: [f"{PAPER_TABLE3[p][m]:.2f} mm" for m in _COLUMNS] for p in PROTOCOLS}
-    lines = ["| motion | GPDM (ours) | switching GPDM (ours) | GPDM graph (ours) | "
-             "GPDM (paper) | switching (paper) | graph (paper) |",
-             "|---|---|---|---|---|---|---|"]
-    lines += _markdown_rows(rows, lambda r: f"{r['mean_error_mm']:.2f} ± "
-                                            f"{r['std_error_mm']:.2f} mm ({r['seeds']})", paper)
+    lines = [f"Mean 15-marker error over seeds, [95 % bootstrap interval of the mean], median, "
+             f"failed runs (some frame > {FAILURE_MM:g} mm):", ""]
+    lines += _error_table(rows, datasets.MAIN_PROTOCOLS, paper=True)
+    lines += ["", "The graph against each baseline, paired (same render, same seed): mean of "
+              "graph - baseline, [95 % bootstrap interval], seeds where the graph is better:", ""]
+    lines += _paired_table(rows, datasets.MAIN_PROTOCOLS)
+    general = [r for r in rows if r["protocol"] in datasets.GENERALISATION_PROTOCOLS]
+    if general:
+        lines += ["", "Generalisation: across takes (walking: train CMU 07_01 + 07_02, test "
+                  "07_05 frames 1-150) and moves not in training (gesture: train 135_06 frames "
+                  "1-420, test 421-570):", ""]
+        lines += _error_table(rows, datasets.GENERALISATION_PROTOCOLS, paper=False)
+        lines += [""]
+        lines += _paired_table(rows, datasets.GENERALISATION_PROTOCOLS)
     split = [r for r in rows if "root_error_mm" in r]
     if split:
         lines += ["", "Where the error is: root (pelvis distance on the ground) / pose (markers "
                   "relative to the pelvis), mm, mean over seeds:", "",
                   "| motion | GPDM | switching GPDM | GPDM graph |", "|---|---|---|---|"]
-        lines += _markdown_rows(split, lambda r: f"{r['root_error_mm']:.1f} / "
-                                                 f"{r['pose_error_mm']:.1f}")
+        lines += _markdown_rows(split, PROTOCOLS, lambda r: f"{r['root_error_mm']:.1f} / "
+                                                            f"{r['pose_error_mm']:.1f}")
     return rows, "\n".join(lines) + "\n"
 
 
@@ -171,12 +232,45 @@ _COLUMNS = ("gpdm", "switching", "graph")
 """The methods in the tables' column order (the paper's)."""
 
 
-def _markdown_rows(rows: Sequence[dict[str, Any]], cell: Callable[[dict[str, Any]], str],
+def _error_table(rows: Sequence[dict[str, Any]], protocols: Sequence[str], paper: bool
+                 ) -> list[str]:
+    head = "| motion | GPDM | switching GPDM | GPDM graph |"
+    rule = "|---|---|---|---|"
+    extra = None
+    if paper:
+        head += " paper: GPDM / switching / graph |"
+        rule += "---|"
+        extra = {p: [" / ".join(f"{PAPER_TABLE3[p][m]:.2f}" for m in _COLUMNS)]
+                 for p in protocols if p in PAPER_TABLE3}
+    return [head, rule] + _markdown_rows(
+        rows, protocols, lambda r: f"{r['mean_error_mm']:.1f} mm [{r['ci_low_mm']:.1f}, "
+                                   f"{r['ci_high_mm']:.1f}], median {r['median_error_mm']:.1f}, "
+                                   f"failed {r['failures']}/{r['seeds']}", extra)
+
+
+def _paired_table(rows: Sequence[dict[str, Any]], protocols: Sequence[str]) -> list[str]:
+    lines = ["| motion | graph - GPDM | graph - switching GPDM |", "|---|---|---|"]
+    for protocol in protocols:
+        cells = []
+        for method in ("gpdm", "switching"):
+            row = next((r for r in rows if r["protocol"] == protocol and r["method"] == method),
+                       None)
+            d = row.get("graph_minus_this") if row else None
+            cells.append("—" if not d else
+                         f"{d['mean_difference_mm']:+.1f} mm [{d['ci_low_mm']:+.1f}, "
+                         f"{d['ci_high_mm']:+.1f}], {d['first_better']}/{d['pairs']}")
+        if any(c != "—" for c in cells):
+            lines.append(f"| {protocol} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _markdown_rows(rows: Sequence[dict[str, Any]], protocols: Sequence[str],
+                   cell: Callable[[dict[str, Any]], str],
                    extra: dict[str, list[str]] | None = None) -> list[str]:
     """One Markdown row per protocol that has rows: ``cell(row)`` per method column ("—" where
     the method has none), then the protocol's ``extra`` columns."""
     lines = []
-    for protocol in PROTOCOLS:
+    for protocol in protocols:
         mine = {r["method"]: r for r in rows if r["protocol"] == protocol}
         if mine:
             cells = [cell(mine[m]) if m in mine else "—" for m in _COLUMNS]
@@ -185,35 +279,42 @@ def _markdown_rows(rows: Sequence[dict[str, Any]], cell: Callable[[dict[str, Any
     return lines
 
 
-def plot_errors(results: Sequence[dict[str, Any]], path: str | Path) -> Path:
-    """Fig. 6: per-frame error curves of the three methods (seed 0) for each protocol."""
+def plot_errors(results: Sequence[dict[str, Any]], path: str | Path,
+                protocols: Sequence[str] = PROTOCOLS) -> Path:
+    """Fig. 6: per-frame error of the three methods for each protocol: the median over seeds
+    (line) and the seeds' inter-quartile range (band)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     styles = {"graph": ("tab:red", ":"), "gpdm": ("black", "-"), "switching": ("tab:blue", "--")}
-    fig, axes = plt.subplots(1, len(PROTOCOLS), figsize=(15, 3.6))
-    for ax, protocol in zip(axes, PROTOCOLS, strict=True):
+    protocols = [p for p in protocols if any(r["protocol"] == p for r in results)]
+    fig, axes = plt.subplots(1, len(protocols), figsize=(4.8 * len(protocols), 3.6),
+                             squeeze=False)
+    for ax, protocol in zip(axes[0], protocols, strict=True):
         for method in METHODS:
             found = [r for r in results if r["protocol"] == protocol and r["method"] == method]
             if not found:
                 continue
-            first = min(found, key=lambda r: r["seed"])
-            err = TrackingRun.load(first["run"])["error_mm"]
+            errs = np.stack([TrackingRun.load(r["run"])["error_mm"] for r in found])
+            q1, med, q3 = np.percentile(errs, [25, 50, 75], axis=0)
             colour, line = styles[method]
-            ax.plot(np.arange(1, len(err) + 1), err, line, color=colour, label=method)
+            t = np.arange(1, errs.shape[1] + 1)
+            ax.plot(t, med, line, color=colour, label=f"{method} (median of {len(found)})")
+            ax.fill_between(t, q1, q3, color=colour, alpha=0.12, lw=0)
         ax.set_title(protocol)
         ax.set_xlabel("frame")
         ax.set_ylabel("error (mm)")
-        ax.legend()
+        ax.legend(fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)
 
 
 def plot_transitions(results: Sequence[dict[str, Any]], path: str | Path,
                      protocol: str = "gesture") -> Path:
-    """Fig. 7: the share of particles in each space over time, graph vs switching (seed 0)."""
+    """Fig. 7: the share of particles in each space over time, graph vs switching (seed 0),
+    with the space of the training frame nearest (Eq. 8) the true pose of each frame."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -225,15 +326,20 @@ def plot_transitions(results: Sequence[dict[str, Any]], path: str | Path,
         if not found:
             ax.set_visible(False)
             continue
-        run = TrackingRun.load(min(found, key=lambda r: r["seed"])["run"])
+        first = min(found, key=lambda r: r["seed"])
+        run = TrackingRun.load(first["run"])
         k = int(run.header["spaces"])
         space = run["particles_space"].astype(np.int64)
         share = np.stack([(space == j).mean(axis=1) for j in range(k)])
+        t = np.arange(1, run.n_frames + 1)
         ax.imshow(share, aspect="auto", origin="lower", cmap="magma", vmin=0, vmax=1,
                   extent=(0.5, run.n_frames + 0.5, -0.5, k - 0.5), interpolation="nearest")
-        ax.plot(np.arange(1, run.n_frames + 1), share.argmax(axis=0), "c--", lw=1,
-                label="space of most particles")
-        ax.set_title(f"{protocol}: {method}")
+        ax.plot(t, share.argmax(axis=0), "c--", lw=1, label="space of most particles")
+        truth = _truth_spaces(first)
+        if truth is not None:
+            ax.plot(t, truth[:run.n_frames], ".", color="lime", ms=2.5,
+                    label="space of the training pose nearest the truth")
+        ax.set_title(f"{protocol}: {method} (seed {first['seed']})")
         ax.set_xlabel("frame")
         ax.set_ylabel("latent space k")
         ax.legend(loc="upper right", fontsize=8)
@@ -241,17 +347,45 @@ def plot_transitions(results: Sequence[dict[str, Any]], path: str | Path,
     return save_figure(fig, path)
 
 
+def _truth_spaces(result: dict[str, Any]) -> np.ndarray | None:
+    """(T,) the space of the training frame nearest (Eq. 8) each true test pose of a result's
+    run, or None when its model or capture is gone."""
+    from gpdmgraph.graph.io import load_model
+    from gpdmgraph.motion.distance import pose_distance
+    from gpdmgraph.track.filter import true_poses
+    from gpdmgraph.vision.bundle import CaptureBundle
+
+    cells_dir = Path(result["run"]).parent
+    model_path = cells_dir / f"{result['protocol']}-graph-s{result['seed']}.gpdmgraph.npz"
+    bundle_path = cells_dir / f"{result['protocol']}-s{result['seed']}-bundle"
+    if not model_path.is_file() or not (bundle_path / "camera.json").is_file():
+        return None
+    model = load_model(model_path)
+    with CaptureBundle.open(bundle_path) as bundle:
+        poses = None if bundle.truth is None else true_poses(bundle.truth, model.spec)
+    if poses is None:
+        return None
+    nearest = np.argmin(pose_distance(model.spec, poses, model.training_poses()), axis=1)
+    return np.concatenate([np.full(n, k) for k, n in enumerate(model.frames_per_space)])[nearest]
+
+
 def report(out_dir: str | Path) -> dict[str, Any]:
-    """Write ``table.md``, ``tracking_errors.png`` and ``tracking_transitions.png``."""
+    """Write ``table.md``, ``tracking_errors.png`` (main protocols),
+    ``tracking_errors_generalisation.png`` and ``tracking_transitions.png`` (gesture)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = collect(out)
     rows, markdown = table(results)
     write_text(out / "table.md", markdown)
     figures = []
-    if results:
-        figures = [str(plot_errors(results, out / "tracking_errors.png")),
-                   str(plot_transitions(results, out / "tracking_transitions.png"))]
+    if any(r["protocol"] in datasets.MAIN_PROTOCOLS for r in results):
+        figures.append(str(plot_errors(results, out / "tracking_errors.png",
+                                       datasets.MAIN_PROTOCOLS)))
+    if any(r["protocol"] in datasets.GENERALISATION_PROTOCOLS for r in results):
+        figures.append(str(plot_errors(results, out / "tracking_errors_generalisation.png",
+                                       datasets.GENERALISATION_PROTOCOLS)))
+    if any(r["protocol"] == "gesture" for r in results):
+        figures.append(str(plot_transitions(results, out / "tracking_transitions.png")))
     return {"rows": rows, "table": markdown, "figures": figures, "cells": len(results)}
 
 
