@@ -258,6 +258,9 @@ class SceneView:
         self._best_points = isl.to_scene(self._best_space, best_z)
         h["trail"] = scene.add_line_segments("/latent/trail", np.zeros((1, 2, 3), np.float32),
                                              colors=TRACKED_RGB, thickness=0.012, visible=False)
+        h["jump_arrows"] = scene.add_line_segments(
+            "/latent/jump_arrows", np.zeros((1, 2, 3), np.float32), colors=LIT_RGB,
+            thickness=0.008, visible=False)
         h["picked_point"] = scene.add_icosphere("/latent/picked", radius=0.03, color=PICKED_RGB,
                                                 visible=False)
 
@@ -307,6 +310,8 @@ class SceneView:
                 self._show_particles(run, t)
                 self._show_trail(t)
                 self._show_compared(t)
+                if h["jump_arrows"].visible:   # a live stage's arrows, not this frame's
+                    h["jump_arrows"].visible = False
             for callback in self._listeners:
                 callback(t)
         self.target.flush()
@@ -534,9 +539,10 @@ class SceneView:
     # -- live filter ------------------------------------------------------------------------
 
     def show_live(self, frame: int, space: np.ndarray, z: np.ndarray, weights: np.ndarray,
-                  markers: np.ndarray) -> None:
+                  markers: np.ndarray, arrows: np.ndarray | None = None) -> None:
         """Draw the live filter's particles after a stage, and its best particle's body, over
-        the run's frame ``frame`` (video, truth)."""
+        the run's frame ``frame`` (video, truth); ``arrows`` (S, 2, 3) are the segments of the
+        inter-transition's jumps (none: hidden)."""
         self.show_frame(frame)
         with self.lock:
             h = self._handles
@@ -544,4 +550,9 @@ class SceneView:
                 h["particles"].points = self.islands.to_scene(space, z)
                 h["particles"].colors = weight_colors(weights)
                 h["tracked"].vertices = cones_mesh(self.body, markers[int(np.argmax(weights))])[0]
+                h["lit"].visible = False   # the recorded run's jumps, not the live filter's
+                if arrows is not None and len(arrows):
+                    self._replace_lines("jump_arrows", arrows, LIT_RGB, 0.008)
+                else:
+                    h["jump_arrows"].visible = False
         self.target.flush()

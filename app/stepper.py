@@ -15,9 +15,13 @@ import threading
 
 import numpy as np
 
+from app.explain import StageExplanation, explain_stage, jump_arrows
 from app.runs import RunData
 from app.scene import SceneView
 from gpdmgraph.errors import InputError
+
+MAX_ARROWS = 300
+"""At most this many jump arrows are drawn (the first particles that jumped)."""
 
 
 class LiveStepper:
@@ -31,6 +35,8 @@ class LiveStepper:
         self.run_id: str | None = None
         self.started_from = ""
         self.last: dict | None = None
+        self.state = None
+        """The particles after the last stage (the next stage's "before")."""
 
     def training_poses(self, run: RunData) -> tuple[np.ndarray, list[str]] | None:
         """Every training frame's pose vector (N, D) of the run's model with a label each
@@ -93,29 +99,46 @@ class LiveStepper:
             self.run_id = run.id
             self.started_from = started_from
             self.last = self._info(0, "init", 0.0, state)
+            self.state = state
         self.scene.show_live(0, state.space, state.z, state.weights, state.markers)
         return self.last
 
-    def _info(self, frame: int, stage: str, seconds: float, state) -> dict:
+    def _info(self, frame: int, stage: str, seconds: float, state,
+              explanation: StageExplanation | None = None) -> dict:
         w = state.weights
         speed = np.sum(w * state.speed)
         spread = np.sqrt(np.sum(w * (state.speed - speed) ** 2))
         return {"frame": frame, "stage": stage, "ms": 1000.0 * seconds,
                 "start": self.started_from, "ess": float(1.0 / np.sum(w * w)),
-                "speed": float(speed), "speed_spread": float(spread)}
+                "speed": float(speed), "speed_spread": float(spread),
+                "explain": explanation or StageExplanation(stage, lines=[
+                    f"{len(w)} particles around the start pose"]),
+                "state": state}
 
     def next_stage(self) -> dict:
         """Run the next stage and redraw; returns {frame, stage, ms, start, ess, speed,
-        speed_spread} (the weighted mean and spread of the particles' speed scales)."""
+        speed_spread, explain, state}: the weighted mean and spread of the particles' speed
+        scales, what the stage did (:func:`~app.explain.explain_stage`) and the particles."""
         with self.lock:
             if self.filter is None:
                 raise InputError("start the live filter first")
             if self.filter.done:
                 raise InputError("the live filter has tracked every frame")
+            before = self.state
             result = self.filter.step_stage()
-            self.last = self._info(result.frame, result.stage, result.seconds, result.state)
             state = result.state
-        self.scene.show_live(result.frame, state.space, state.z, state.weights, state.markers)
+            explanation = explain_stage(result.stage, before, state)
+            self.last = self._info(result.frame, result.stage, result.seconds, state,
+                                   explanation)
+            self.state = state
+        arrows = None
+        if explanation.jumped is not None and len(explanation.jumped):
+            j = explanation.jumped[:MAX_ARROWS]
+            islands = self.scene.islands
+            arrows = jump_arrows(islands.to_scene(before.space[j], before.z[j]),
+                                 islands.to_scene(state.space[j], state.z[j]))
+        self.scene.show_live(result.frame, state.space, state.z, state.weights, state.markers,
+                             arrows=arrows)
         return self.last
 
     def finish_frame(self) -> dict:

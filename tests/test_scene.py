@@ -115,8 +115,18 @@ def test_live_filter_steps_one_stage_at_a_time(scene: SceneView) -> None:
     first = stepper.start(scene.run)
     assert first["stage"] == "init"
     before = scene._handles["particles"].colors.copy()
-    stages = [stepper.next_stage()["stage"] for _ in range(5)]
-    assert stages == list(STAGES)
+    infos = [stepper.next_stage() for _ in range(5)]
+    assert [i["stage"] for i in infos] == list(STAGES)
+    # each stage says what it did, from the live particles
+    likelihood, resampling, inter, intra, mapping = (i["explain"] for i in infos)
+    assert likelihood.numbers["ess"] == pytest.approx(infos[0]["ess"])
+    assert resampling.numbers["ess_before"] == pytest.approx(infos[0]["ess"])
+    assert resampling.numbers["ess_after"] == pytest.approx(scene.run.n_particles)
+    assert 1 <= resampling.numbers["distinct"] < scene.run.n_particles
+    assert inter.numbers["jumped"] == sum(n for _, _, n in inter.jumps)
+    assert scene._handles["jump_arrows"].visible is False or inter.numbers["jumped"] > 0
+    assert intra.numbers["latent_median"] > 0 and intra.numbers["ground_mean_mm"] > 0
+    assert mapping.numbers["pose_spread_mm"] > 0
     info = stepper.next_stage()
     assert (info["frame"], info["stage"], info["start"]) == (1, "likelihood",
                                                              "the true first pose")
@@ -259,7 +269,7 @@ def test_gui_drives_one_scene(scene: SceneView, tmp_path: Path) -> None:
         assert "| knee flexion |" in angles and "truth L" in angles
         x, y = weight_histogram(run.arrays["particles_weight"][9])
         np.testing.assert_array_equal(gui.filter.hist.data[1], y)
-        assert np.nanmax(gui.filter.ess_plot.data[3]) == pytest.approx(run.arrays["ess"][9])
+        assert np.nanmax(gui.filter.ess_plot.data[4]) == pytest.approx(run.arrays["ess"][9])
         gui.playback.loop_range.value = (5, 8)
         assert [gui.playback.next_play_frame(t) for t in (5, 7, 8, 20)] == [6, 8, 5, 5]
         gui.playback.loop.value = False

@@ -46,6 +46,7 @@ class FilterPanel:
         self.ess_plot = None
         self._ess_folder = gui.add_folder("ESS over time", expand_by_default=True)
         self._ess_data: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._live_ess = np.zeros(0)
         self._training = None
         self.stepper = LiveStepper(ctx.scene)
         self.live_init.on_update(lambda _: self._live_init_changed())
@@ -71,7 +72,7 @@ class FilterPanel:
             self.hist.data = weight_histogram(a["particles_weight"][t])
         if self.ess_plot is not None:
             x, ess_series, rule = self._ess_data
-            self.ess_plot.data = (x, ess_series, rule, cursor(ess_series, t))
+            self.ess_plot.data = (x, ess_series, rule, self._live_ess, cursor(ess_series, t))
 
     def close(self) -> None:
         self.stepper.close()
@@ -89,6 +90,7 @@ class FilterPanel:
         x = np.arange(run.n_frames, dtype=np.float64)
         threshold, rule = resampling_rule(run.header.get("settings") or {}, p)
         self._ess_data = (x, ess, np.full(run.n_frames, threshold))
+        self._live_ess = np.full(run.n_frames, np.nan)
         hist_x, _ = weight_histogram(run.arrays["particles_weight"][0])
         most = max(float(weight_histogram(w)[1].max()) for w in run.arrays["particles_weight"])
         with self._hist_folder:
@@ -102,10 +104,12 @@ class FilterPanel:
                 scales=fixed_scales((hist_x[0], hist_x[-1]), (0, max(most, 1.0) * 1.05)))
         with self._ess_folder:
             self.ess_plot = gui.add_uplot(
-                data=(x, ess, self._ess_data[2], cursor(ess, 0)),
+                data=(x, ess, self._ess_data[2], self._live_ess, cursor(ess, 0)),
                 series=({"label": "frame"},
                         {"label": "ESS (before resampling)", "stroke": "#2860c0", "width": 1.5},
                         {"label": rule, "stroke": "#c03030", "width": 1.5, "dash": [6, 4]},
+                        {"label": "live filter", "stroke": "#e07820", "width": 2,
+                         "points": {"show": True, "size": 5, "fill": "#e07820"}},
                         CURSOR_SERIES),
                 title=f"ESS of {p} particles", aspect=2.0, legend={"show": True},
                 scales=fixed_scales((0, max(run.n_frames - 1, 1)), (0, p * 1.02)))
@@ -161,10 +165,31 @@ class FilterPanel:
             return None
         self.live_next.disabled = False
         self.live_frame_btn.disabled = False
-        self.live_status.content = (f"**live frame** {info['frame']}  \n**stage** "
-                                    f"{info['stage']} ({info['ms']:.1f} ms)  \n"
-                                    f"**started from** {info['start']}  \n"
-                                    f"**ESS** {info['ess']:.1f}  \n"
-                                    f"**speed scale** {info['speed']:.2f} ± "
-                                    f"{info['speed_spread']:.2f}")
+        self.show_live(run, info)
         return info
+
+    def show_live(self, run: RunData, info: dict) -> None:
+        """Every number and plot of the tab from the live filter after a stage: what the
+        stage did, the particles per space, the weight histogram and the live ESS."""
+        state = info["state"]
+        self.live_status.content = (
+            f"**live frame {info['frame']}, stage {info['stage']}** ({info['ms']:.1f} ms)\n\n"
+            + "\n".join(f"- {line}" for line in info["explain"].lines)
+            + f"\n\n**started from** {info['start']}  \n"
+            f"**speed scale** {info['speed']:.2f} ± {info['speed_spread']:.2f}")
+        counts = np.bincount(np.asarray(state.space, dtype=np.intp), minlength=run.n_spaces)
+        top = float(np.max(state.weights))
+        p = len(state.weights)
+        self.stats.content = "  \n".join([
+            f"**live filter**, frame {info['frame']} after {info['stage']}",
+            f"**ESS** {info['ess']:.1f} of {p}",
+            f"**largest weight** {top:.3g} ({top * p:.1f}× uniform)",
+            "**particles per space** " + ", ".join(f"{k}: {c}" for k, c in enumerate(counts))])
+        if self.hist is not None:
+            self.hist.data = weight_histogram(state.weights)
+        if self.ess_plot is not None and info["stage"] == "likelihood":
+            x, ess_series, rule = self._ess_data
+            if info["frame"] < len(self._live_ess):
+                self._live_ess[info["frame"]] = info["ess"]
+            self.ess_plot.data = (x, ess_series, rule, self._live_ess,
+                                  cursor(self._live_ess, info["frame"]))
