@@ -14,6 +14,9 @@ the app do not move each other's cursor. At the top: the run, the camera framing
 
 from __future__ import annotations
 
+import logging
+import threading
+
 import viser
 
 from app.colors import (
@@ -38,6 +41,11 @@ from app.panels.playback import PlaybackPanel
 from app.runs import Registry, RunData
 from app.scene import SceneView
 from app.store import AnnotationStore
+
+log = logging.getLogger(__name__)
+
+WATCH_EVERY_S = 1.0
+"""How often an open tab looks for new runs and annotations."""
 
 
 class Gui:
@@ -77,6 +85,9 @@ class Gui:
         scene.on_frame(self._frame_changed)
         if registry.run_ids():
             self.select_run(run_ids[0])
+        self._run_ids = tuple(registry.run_ids())
+        if hasattr(target, "client_id"):
+            threading.Thread(target=self._watch, name="gpdmgraph-watch", daemon=True).start()
 
     def select_run(self, run_id: str) -> None:
         if run_id not in self.registry.run_ids():
@@ -130,6 +141,32 @@ class Gui:
             return
         for handler in self._frame_handlers:
             handler(run, t)
+
+    def _watch(self) -> None:
+        """Keep the open tab current: new or removed runs in the run list, annotations made
+        elsewhere on the timeline (polled: a listing of the data folder and one SQLite query,
+        about a millisecond, every :data:`WATCH_EVERY_S`)."""
+        while not self.ctx.stop.wait(WATCH_EVERY_S):
+            try:
+                self.refresh_runs()
+                self.notes.refresh_if_changed()
+            except Exception:  # a failed poll is logged and retried at the next one
+                log.exception("refreshing the runs and annotations failed")
+
+    def refresh_runs(self) -> bool:
+        """Offer the runs now in the data folder; returns whether the list changed."""
+        ids = tuple(self.registry.run_ids())
+        if ids == self._run_ids:
+            return False
+        self._run_ids = ids
+        current = self.scene.run.id if self.scene.run is not None else None
+        self.run_select.options = ids or ("(no runs)",)
+        if current is None and ids:
+            self.select_run(ids[0])
+        elif current is not None:
+            self.compare.set_run(self.scene.run)
+            self.compare.select([c.id for c in self.scene.compared])
+        return True
 
     def close(self) -> None:
         self.ctx.stop.set()

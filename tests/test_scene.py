@@ -366,3 +366,31 @@ def test_coach_saves_an_offline_recording(scene: SceneView, tmp_path: Path) -> N
         assert gui.coach.record.disabled is False
     finally:
         gui.close()
+
+
+def test_annotations_and_runs_made_elsewhere_reach_an_open_tab(scene: SceneView,
+                                                                tmp_path: Path) -> None:
+    store = AnnotationStore(tmp_path / "a.sqlite")
+    gui = Gui(scene.target, scene, scene.registry, store)
+    try:
+        gui.select_run(RUN_ID)
+        assert gui.notes.refresh_if_changed() is False
+        store.add({"run": RUN_ID, "frame": 4, "label": "heel strike", "note": ""})
+        store.add({"run": RUN_ID, "frame": 10, "frame_end": 15, "label": "turn", "note": ""})
+        assert gui.notes.refresh_if_changed() is True
+        assert gui.playback.slider.marks == ((4, "heel strike"), (10, "turn ▸"), (15, "◂"))
+        assert "frame 10–15: **turn**" in gui.notes.list.content
+        assert gui.notes.refresh_if_changed() is False
+        # a run written by a job appears in the run list and among the runs to compare
+        source = scene.registry.data_dir / OTHER_FILE
+        copy = source.with_name("zz-copy.run.npz")
+        copy.write_bytes(source.read_bytes())
+        try:
+            assert gui.refresh_runs() is True
+            assert "runs--zz-copy" in gui.run_select.options
+            assert "runs--zz-copy" in gui.compare.boxes and scene.run.id == RUN_ID
+        finally:
+            copy.unlink()
+        assert gui.refresh_runs() is True and "runs--zz-copy" not in gui.run_select.options
+    finally:
+        gui.close()

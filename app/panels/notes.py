@@ -1,5 +1,7 @@
 """The Notes tab: annotations of the run (add at the cursor, a range, previous/next), drawn as
-marks under the frame slider."""
+marks under the frame slider (a range as a mark at each end), and kept up to date while the tab
+is open: annotations made elsewhere (the REST API, another tab) appear within
+:data:`~app.gui.WATCH_EVERY_S`."""
 
 from __future__ import annotations
 
@@ -7,6 +9,23 @@ from app.panels import Context
 from app.panels.playback import PlaybackPanel
 from app.runs import RunData
 from app.store import AnnotationError
+
+
+def timeline_marks(items) -> tuple[tuple[int, str], ...]:
+    """Slider marks of annotations: (frame, label) for a frame; for a range, the label at its
+    start (with "▸") and a "◂" at its end. Sorted by frame."""
+    marks = []
+    for a in items:
+        if a.frame_end is not None and a.frame_end > a.frame:
+            marks += [(int(a.frame), f"{a.label} ▸"), (int(a.frame_end), "◂")]
+        else:
+            marks.append((int(a.frame), a.label))
+    return tuple(sorted(marks, key=lambda m: m[0]))
+
+
+def annotation_key(items) -> tuple:
+    """What the panel shows of the annotations (to tell when they changed)."""
+    return tuple((a.id, a.frame, a.frame_end, a.label, a.note) for a in items)
 
 
 class NotesPanel:
@@ -23,6 +42,7 @@ class NotesPanel:
         self.prev = gui.add_button("◀ previous annotation")
         self.next = gui.add_button("next annotation ▶")
         self.list = gui.add_markdown("")
+        self._shown: tuple | None = None
         self.add.on_click(lambda event: self.add_annotation(event.client))
         self.prev.on_click(lambda _: self.goto_annotation(-1))
         self.next.on_click(lambda _: self.goto_annotation(1))
@@ -35,10 +55,19 @@ class NotesPanel:
         if run is None:
             return
         items = self.ctx.store.list(run.id)
-        self.playback.slider.marks = tuple((a.frame, a.label) for a in items) or None
+        self._shown = annotation_key(items)
+        self.playback.slider.marks = timeline_marks(items) or None
         lines = [f"- frame {a.frame}" + (f"–{a.frame_end}" if a.frame_end is not None else "")
                  + f": **{a.label}** {a.note}" for a in items]
         self.list.content = "\n".join(lines) or "no annotations yet"
+
+    def refresh_if_changed(self) -> bool:
+        """Redraw when the store's annotations of the run differ from those shown."""
+        run = self.ctx.scene.run
+        if run is None or annotation_key(self.ctx.store.list(run.id)) == self._shown:
+            return False
+        self.refresh()
+        return True
 
     def add_annotation(self, client) -> None:
         run = self.ctx.scene.run
