@@ -142,11 +142,20 @@ class LiveStepper:
         return self.last
 
     def finish_frame(self) -> dict:
-        """Run the stages left in the current frame (all five from a frame's start)."""
-        info = self.next_stage()
-        while info["stage"] != "mapping":
-            info = self.next_stage()
-        return info
+        """Run the stages left in the current frame (all five from a frame's start) and draw
+        the particles once, after the last (``ms``: the stages' total)."""
+        with self.lock:
+            if self.filter is None:
+                raise InputError("start the live filter first")
+            if self.filter.done:
+                raise InputError("the live filter has tracked every frame")
+            first, frame = self.filter.stage, self.filter.frame
+            record = self.filter.step()
+            state = self.filter.state
+            self.last = self._info(frame, "mapping", float(record.stage_seconds[first:].sum()),
+                                   state)
+        self.scene.show_live(frame, state.space, state.z, state.weights, state.markers)
+        return self.last
 
     def close(self) -> None:
         if self.filter is not None:
