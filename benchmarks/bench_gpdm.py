@@ -16,12 +16,14 @@ kernel RBF + bias and PCA initialisation). Printed:
 * for every fit of ours, the iterations, whether the stall rule stopped it, the objective and
   the reconstruction error: mean 15-marker error (mm) of the mean prediction from each sequence's
   first latent point against the training poses (``SingleGPDM.reconstruction_error_mm``), also
-  for 07_01 alone (the README's latent-space picture);
+  for 07_01 alone (the README's latent-space picture), with its spread over ``--seeds`` fits
+  on the same poses plus 1e-6 standard deviations of seeded noise;
 * one objective-plus-gradient evaluation at N = 60 / 120 / 240 / 323 / 480 (min of 30);
 * the gesture v2 protocol's single GPDM (CMU 135_06 frames 1-720 at 60 Hz, the default fit of
   ``gpdmgraph train 135_06 --frames 1:720 --fps 60 --method gpdm``), unless ``--no-gesture``.
 
-    python benchmarks/bench_gpdm.py [--repeats 3] [--no-gesture] [--plot docs/gpdm_walk_latent.png]
+    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 5] [--no-gesture]
+                                    [--plot docs/gpdm_walk_latent.png]
 
 GPy is imported here only (``pip install -e .[bench]``).
 """
@@ -131,6 +133,26 @@ def same_budget(spec, seqs, Ys, max_iter: int, repeats: int) -> None:
               f"{min(gpy_cpu) / min(cpus[name]):.2f}x (min CPU)")
 
 
+def spread_07_01(max_iter: int, seeds: int) -> None:
+    """Our default fit on 07_01 alone (the README's latent picture), and again on the same
+    poses plus 1e-6 standard deviations of seeded noise: the open-loop reconstruction error is
+    chaotic in the optimiser's path, so one fit's millimetres are one draw of a spread."""
+    spec, (X,) = walking_poses(("07_01",))
+    errors = []
+    for seed in range(seeds):
+        noise = np.random.default_rng(seed).standard_normal(X.shape) * X.std(axis=0)
+        model = fit_ours([X + 1e-6 * noise * (seed > 0)], max_iter, tol=GPDM().tol)
+        errors.append(reconstruction_mm(spec, model))
+        if seed == 0:
+            print(f"  ours on 07_01 alone (N = {len(X)}, default settings): "
+                  f"{model.fit_seconds_:.2f} s; {describe_ours(spec, model)}")
+    if seeds > 1:
+        print(f"  07_01 reconstruction over {seeds} fits (poses + 1e-6 std noise, seeds "
+              f"0-{seeds - 1}; seed 0 unperturbed): median {np.median(errors):.2f} mm, "
+              f"range {min(errors):.2f}-{max(errors):.2f} mm "
+              f"({', '.join(f'{e:.2f}' for e in errors)})")
+
+
 def own_convergence(spec, seqs, Ys) -> None:
     print("\nown convergence (large budgets)")
     model, wall, cpu = timed(lambda: fit_ours(seqs, 1000, tol=GPDM().tol))
@@ -213,12 +235,14 @@ def main() -> None:
                         help="same-budget fits of each library, alternating (default 3)")
     parser.add_argument("--max-iter", type=int, default=100,
                         help="L-BFGS iterations per round of ours (budget: 3 rounds; default 100)")
+    parser.add_argument("--seeds", type=int, default=5,
+                        help="fits of 07_01 for the reconstruction error's spread (default 5)")
     parser.add_argument("--no-gesture", action="store_true",
                         help="skip the 720-frame gesture v2 fit")
     parser.add_argument("--plot", help="also write the 07_01 latent trajectory picture here")
     args = parser.parse_args()
-    if args.repeats < 1 or args.max_iter < 1:
-        parser.error("--repeats and --max-iter must be at least 1")
+    if args.repeats < 1 or args.max_iter < 1 or args.seeds < 1:
+        parser.error("--repeats, --max-iter and --seeds must be at least 1")
 
     print(versions())
     spec, seqs = walking_poses(("07_01", "07_02"))
@@ -227,11 +251,7 @@ def main() -> None:
     Ys = (Y - mean) / scale
     print(f"poses: CMU 07_01 + 07_02 at 60 Hz, N = {len(Y)}, D = {Y.shape[1]}, d = 3")
     same_budget(spec, seqs, Ys, args.max_iter, args.repeats)
-    spec1, seqs1 = walking_poses(("07_01",))
-    budget = BUDGET_ROUNDS * args.max_iter
-    model = fit_ours(seqs1, args.max_iter, tol=GPDM().tol)
-    print(f"  ours on 07_01 alone (N = {len(model.Z_)}, default stall rule, budget {budget}): "
-          f"{model.fit_seconds_:.2f} s; {describe_ours(spec1, model)}")
+    spread_07_01(args.max_iter, args.seeds)
     own_convergence(spec, seqs, Ys)
 
     print("\nobjective + gradients, one evaluation (min of 30, one BLAS thread)")
