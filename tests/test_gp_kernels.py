@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gpdmgraph.gp import kernels
+from gpdmgraph.gp import kernels, linalg
 
 RNG_SEED = 3
 
@@ -82,3 +82,36 @@ def test_kernel_gradients_match_finite_differences(kern, grad, log_theta):
                       for e in np.eye(len(log_theta))])
     assert _rel_err(dX, num_X) < 1e-5
     assert _rel_err(dtheta, num_t) < 1e-5
+
+
+@pytest.mark.parametrize("n", [5, 64, 65, 130, 301])
+def test_inverse_from_cholesky_matches_numpy(n):
+    """The blocked triangular inverse (LAPACK below LEAF, halves above) and lauum give K^-1."""
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, 3))
+    K = kernels.rbf_white(X, np.array([0.3, 4.0]))
+    expected = np.linalg.inv(K)
+    L = linalg.cholesky_inplace(K.copy())
+    np.testing.assert_allclose(L @ L.T, K, atol=1e-12)
+    lower = linalg.inverse_from_cholesky(L, linalg.Buffers())
+    assert np.all(np.triu(lower, 1) == 0.0)
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(linalg.symmetric_from_lower(lower), expected, atol=1e-9 * scale)
+
+
+def test_cholesky_names_a_matrix_that_is_not_positive_definite():
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        linalg.cholesky_inplace(np.array([[1.0, 2.0], [2.0, 1.0]]))
+
+
+@pytest.mark.parametrize(
+    ("grad", "log_theta"),
+    [(kernels.rbf_white_grad, np.array([0.4, 3.0])),
+     (kernels.rbf_linear_white_grad, np.array([0.2, -0.3, -1.5, 4.0]))],
+)
+def test_kernel_gradients_take_any_square_G(grad, log_theta):
+    """sum(G * K) only sees (G + G^T) / 2, so the objective may pass one triangle."""
+    X, G = _data()
+    triangle = 2.0 * np.triu(G) - np.diag(np.diag(G))
+    for a, b in zip(grad(X, log_theta, G), grad(X, log_theta, triangle), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)

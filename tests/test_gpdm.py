@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from gpdmgraph.errors import FitError, ModelFileError
-from gpdmgraph.gp import GPDM, objective
+from gpdmgraph.gp import GPDM, linalg, objective
 from gpdmgraph.gp.gpdm import _dynamics_indices, _whitened_pca
 
 
@@ -155,9 +155,18 @@ def test_warm_start_gets_further_in_the_same_budget():
 def test_callback_reports_progress():
     _, noisy = lds_data(T=40)
     calls = []
-    GPDM(max_iter=5, n_rounds=2, callback=lambda n, total: calls.append((n, total))).fit(noisy)
+    model = GPDM(max_iter=5, n_rounds=2, callback=lambda n, total: calls.append((n, total)))
+    model.fit(noisy)
     assert calls[-1] == (10, 10)
     assert all(total == 10 for _, total in calls)
+    assert model.round_stops_ == ["budget", "budget"]
+
+
+def test_stall_rule_ends_rounds_of_a_converged_fit(lds_fit):
+    _, noisy, model = lds_fit
+    again = GPDM(max_iter=200, n_rounds=2, tol=1e-3).fit(noisy, warm_start=model)
+    assert again.round_stops_ == ["stall", "stall"]
+    assert again.n_iter_ < 80  # 36 measured: a warm start at the optimum stops at once
 
 
 def test_save_load_same_predictions(lds_fit, tmp_path):
@@ -220,3 +229,19 @@ def test_pose_mean_equals_predict_pose_mean(lds_fit):
     model = lds_fit[2]
     Z = model.Z_[:40] + 0.05
     assert np.allclose(model.pose_mean(Z), model.predict_pose(Z)[0], atol=1e-12)
+
+
+def test_reused_buffers_give_the_same_objective():
+    """The fit reuses one set of work arrays; a call must not see the previous call's values."""
+    rng = np.random.default_rng(4)
+    Y = rng.normal(size=(80, 6))
+    pairs = _dynamics_indices([30, 50])
+    lb, la = np.array([0.3, 2.0]), np.array([0.1, -0.2, -1.0, 3.0])
+    buffers = linalg.Buffers()
+    for _ in range(2):
+        X = rng.normal(size=(80, 3))
+        fresh = objective.negative_log_posterior(X, Y, lb, la, pairs)
+        reused = objective.negative_log_posterior(X, Y, lb, la, pairs, buffers=buffers)
+        assert fresh[0] == reused[0]
+        for a, b in zip(fresh[1:], reused[1:], strict=True):
+            np.testing.assert_array_equal(a, b)
