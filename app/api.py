@@ -15,7 +15,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.routers import annotations, catalog, exports, jobs, pages, runs, uploads
+from app.routers import annotations, catalog, events, exports, jobs, pages, runs, uploads
 from app.routers.deps import AppState
 from app.routers.pages import STATIC_DIR
 from app.runs import PathOutsideError
@@ -23,7 +23,7 @@ from app.runs import PathOutsideError
 __all__ = ["AppState", "create_app"]
 
 ROUTERS = (pages.router, runs.router, catalog.router, jobs.router, annotations.router,
-           exports.router, uploads.router)
+           exports.router, uploads.router, events.router)
 
 
 def create_app(state: AppState) -> FastAPI:

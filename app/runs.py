@@ -231,7 +231,8 @@ class Registry:
         self._videos: dict[Path, VideoFrames] = {}
         self._lock = threading.RLock()
 
-    def _run_files(self) -> dict[str, Path]:
+    def run_files(self) -> dict[str, Path]:
+        """Every run file by id (under the data folder, then those given by path)."""
         files = sorted(self.data_dir.rglob("*" + RUN_SUFFIX)) + self.extra_runs
         out: dict[str, Path] = {}
         for path in files:
@@ -251,12 +252,12 @@ class Registry:
         return rel[: -len(RUN_SUFFIX)].replace("/", "--")
 
     def run_ids(self) -> list[str]:
-        return list(self._run_files())
+        return list(self.run_files())
 
     def run(self, run_id: str) -> RunData:
         """A run by id (KeyError when unknown); loaded once, reloaded when the file changes."""
         with self._lock:
-            files = self._run_files()
+            files = self.run_files()
             if run_id not in files:
                 raise KeyError(f"unknown run {run_id!r}")
             path = files[run_id]

@@ -21,6 +21,7 @@ import uvicorn
 import viser
 
 from app.api import AppState, create_app
+from app.events import EventHub, RunWatcher, connect
 from app.gui import Gui
 from app.job_kinds import job_kinds
 from app.jobs import JobManager
@@ -116,6 +117,11 @@ class AppServer:
         self.registry = Registry(self.data_dir, self.runs)
         self.store = AnnotationStore(self.data_dir / "annotations.sqlite")
         self.jobs = JobManager(job_kinds(self.data_dir, self.registry, api_url=self.url))
+        self.events = EventHub()
+        """Annotations, runs and jobs as they change (:mod:`app.events`): the pages follow it
+        at /api/events; a scene subscribes with ``events.subscribe(callback)``."""
+        connect(self.events, self.store, self.jobs)
+        self.run_watcher = RunWatcher(self.registry, self.events)
         self.viser: viser.ViserServer | None = None
         self.sessions: dict[int, Session] = {}
         self._sessions_lock = threading.Lock()
@@ -147,7 +153,7 @@ class AppServer:
         self.viser.on_client_connect(self._connect)
         self.viser.on_client_disconnect(self._disconnect)
         state = AppState(self.data_dir, self.registry, self.store, self.jobs,
-                         scene_url=self.scene_url)
+                         scene_url=self.scene_url, events=self.events)
         config = uvicorn.Config(create_app(state), host=self.host, port=self.port,
                                 log_level="warning")
         self._uvicorn = uvicorn.Server(config)
@@ -161,6 +167,7 @@ class AppServer:
                 raise InputError(f"--port: the HTTP server did not start on "
                                  f"{self.host}:{self.port} (taken while starting?)")
             time.sleep(0.05)
+        self.run_watcher.start()
         return self
 
     def _connect(self, client: viser.ClientHandle) -> None:
@@ -203,6 +210,8 @@ class AppServer:
             sessions, self.sessions = list(self.sessions.values()), {}
         for session in sessions:
             session.gui.close()
+        self.run_watcher.stop()
+        self.events.close()  # the event streams end, so uvicorn need not wait for them
         if self._uvicorn is not None:
             self._uvicorn.should_exit = True
         if self._thread is not None:

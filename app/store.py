@@ -11,12 +11,15 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import sqlite3
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+log = logging.getLogger(__name__)
 
 MAX_LABEL = 80
 MAX_NOTE = 2000
@@ -109,10 +112,23 @@ class AnnotationStore:
     def __init__(self, path: str | Path, timeout_s: float = 10.0):
         self.path = Path(path)
         self.timeout_s = timeout_s
+        self._listeners: list[Callable[[str, dict], None]] = []
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with self._connect() as db:
             db.execute("PRAGMA journal_mode=WAL")
             db.executescript(_SCHEMA)
+
+    def subscribe(self, listener: Callable[[str, dict], None]) -> None:
+        """Call ``listener(action, annotation)`` after every committed change: action is
+        created, updated or deleted; a deleted one is given as it was."""
+        self._listeners.append(listener)
+
+    def _changed(self, action: str, item: Annotation) -> None:
+        for listener in list(self._listeners):
+            try:
+                listener(action, item.to_dict())
+            except Exception:  # the change is committed: a listener's bug must not undo that
+                log.exception("annotation listener failed")
 
     def _connect(self) -> sqlite3.Connection:
         db = sqlite3.connect(self.path, timeout=self.timeout_s, isolation_level=None)
@@ -150,7 +166,9 @@ class AnnotationStore:
                  now, now))
             row = db.execute("SELECT * FROM annotations WHERE id = ?",
                              (cursor.lastrowid,)).fetchone()
-        return _row(row)
+        item = _row(row)
+        self._changed("created", item)
+        return item
 
     def get(self, annotation_id: int) -> Annotation | None:
         db = self._connect()
@@ -194,13 +212,20 @@ class AnnotationStore:
                         time.time(), annotation_id))
             row = db.execute("SELECT * FROM annotations WHERE id = ?",
                              (annotation_id,)).fetchone()
-        return _row(row)
+        item = _row(row)
+        self._changed("updated", item)
+        return item
 
     def delete(self, annotation_id: int) -> bool:
         """Remove one annotation; False when the id is unknown."""
         with self._write() as db:
-            cursor = db.execute("DELETE FROM annotations WHERE id = ?", (annotation_id,))
-        return cursor.rowcount > 0
+            row = db.execute("SELECT * FROM annotations WHERE id = ?",
+                             (annotation_id,)).fetchone()
+            if row is None:
+                return False
+            db.execute("DELETE FROM annotations WHERE id = ?", (annotation_id,))
+        self._changed("deleted", _row(row))
+        return True
 
     def to_csv(self, run: str | None = None) -> str:
         """The annotations as CSV text with a header row (columns :data:`FIELDS`)."""

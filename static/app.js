@@ -62,3 +62,28 @@ function sceneLink(runId) {
 function showError(target, error) {
   target.textContent = String(error.message || error);
 }
+
+// Follow the app's changes as they happen (server-sent events from /api/events):
+// `handlers` maps a topic (annotations, runs, jobs) to a function of the event; `resync`
+// reloads what the page shows, and runs each time the feed opens (what changed before it was
+// open, or during a break, is not replayed). The header shows whether the page is live;
+// document.body.dataset.live is "open" once it is.
+function live(handlers, resync = null) {
+  const source = new EventSource(`/api/events?topics=${Object.keys(handlers).join(",")}`);
+  for (const [topic, handler] of Object.entries(handlers))
+    source.addEventListener(topic, (message) => handler(JSON.parse(message.data)));
+  const badge = el("span", {class: "live", title: "changes made elsewhere appear here"}, "connecting");
+  document.querySelector("header")?.append(badge);
+  source.addEventListener("open", () => {
+    document.body.dataset.live = "open";
+    badge.textContent = "● live";
+    badge.classList.remove("off");
+    if (resync) resync();
+  });
+  source.addEventListener("error", () => {
+    document.body.dataset.live = "reconnecting";
+    badge.textContent = "○ reconnecting";
+    badge.classList.add("off");
+  });
+  return source;
+}

@@ -7,16 +7,22 @@ import csv
 import io
 import json
 import shutil
+import threading
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import av
+import httpx2 as httpx
 import numpy as np
 import pytest
+import uvicorn
 from fastapi.testclient import TestClient
 from pydantic import BaseModel, Field
 
 from app import pipeline
 from app.api import AppState, create_app
+from app.events import Event, EventHub, RunWatcher, connect
 from app.job_kinds import job_kinds
 from app.jobs import JobKind, JobManager
 from app.runs import Registry
@@ -438,3 +444,125 @@ def test_older_run_files_find_their_capture_and_model(demo_data, tmp_path: Path,
         summary = client.get(f"/api/runs/{demo_data.run_id}").json()
     assert summary["bundle"] == str(data / "demo/walking-test")
     assert summary["model"] == str(data / "demo/walking.gpdmgraph.npz")
+
+
+# -- live updates ------------------------------------------------------------------------------
+
+
+def test_the_event_hub_numbers_keeps_and_delivers_events() -> None:
+    hub = EventHub(history=3)
+    seen: list[Event] = []
+    unsubscribe = hub.subscribe(seen.append)
+    hub.subscribe(lambda event: 1 / 0)  # a broken subscriber harms no one
+    for i in range(4):
+        hub.publish("jobs", "running", {"i": i})
+    assert [e.id for e in seen] == [1, 2, 3, 4] and seen[2].data == {"i": 2}
+    assert [e.id for e in hub.since(0)] == [2, 3, 4] and [e.id for e in hub.since(3)] == [4]
+    unsubscribe()
+    hub.publish("runs", "changed", {})
+    assert len(seen) == 4 and hub.last_id == 5
+    with pytest.raises(ValueError, match="unknown event topic"):
+        hub.publish("weather", "sunny", {})
+
+
+def test_annotations_jobs_and_runs_are_published(data_dir: Path, tmp_path: Path) -> None:
+    hub = EventHub()
+    store = AnnotationStore(tmp_path / "a.sqlite")
+    jobs = JobManager({"slow": SLOW})
+    connect(hub, store, jobs)
+    events: list[Event] = []
+    hub.subscribe(events.append)
+    state = AppState(data_dir, Registry(data_dir), store, jobs, events=hub)
+    with TestClient(create_app(state)) as client:
+        made = client.post("/api/annotations", json={"run": RUN_ID, "frame": 2,
+                                                     "label": "foot strike"}).json()
+        client.patch(f"/api/annotations/{made['id']}", json={"note": "left"})
+        client.delete(f"/api/annotations/{made['id']}")
+        finished(client, client.post("/api/jobs", json={"kind": "slow",
+                                                        "params": {"steps": 2}}).json())
+    jobs.shutdown()
+    notes = [(e.action, e.data["note"]) for e in events if e.topic == "annotations"]
+    assert notes == [("created", ""), ("updated", "left"), ("deleted", "left")]
+    states = [e.action for e in events if e.topic == "jobs"]
+    assert states[0] == "queued" and states[-1] == "done" and "running" in states
+
+    watcher = RunWatcher(state.registry, hub)
+    assert watcher.check() is None
+    copy = data_dir / "runs" / "copy.run.npz"
+    shutil.copy(data_dir / "runs/small.run.npz", copy)
+    try:
+        added = watcher.check()
+        assert added.topic == "runs" and added.data == {
+            "added": ["runs--copy"], "changed": [], "removed": []}
+    finally:
+        copy.unlink()
+    assert watcher.check().data["removed"] == ["runs--copy"]
+
+
+@contextmanager
+def serving(state: AppState):
+    """The app on a real uvicorn server (a free port, its own thread); yields its URL."""
+    server = uvicorn.Server(uvicorn.Config(create_app(state), host="127.0.0.1", port=0,
+                                           log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.02)
+    port = server.servers[0].sockets[0].getsockname()[1]
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        state.events.close()
+        server.should_exit = True
+        thread.join(10)
+
+
+def _read_events(lines, count: int) -> list[dict]:
+    """The next ``count`` events of an event stream, as (event, id, data) dicts."""
+    out, current = [], {}
+    for line in lines:
+        if not line:
+            if "data" in current:
+                out.append(current)
+                if len(out) == count:
+                    return out
+            current = {}
+        elif not line.startswith(":"):
+            key, _, value = line.partition(": ")
+            current[key] = json.loads(value) if key == "data" else value
+    return out
+
+
+def test_server_sent_events_reach_an_open_stream_and_resume(data_dir: Path,
+                                                            tmp_path: Path) -> None:
+    hub = EventHub()
+    store = AnnotationStore(tmp_path / "a.sqlite")
+    jobs = JobManager({})
+    connect(hub, store, jobs)
+    state = AppState(data_dir, Registry(data_dir), store, jobs, events=hub)
+    with serving(state) as url, httpx.Client(base_url=url, timeout=10) as http:
+        assert http.get("/api/events", params={"topics": "weather"}).status_code == 422
+        with http.stream("GET", "/api/events", params={"topics": "annotations"}) as stream:
+            assert stream.headers["content-type"].startswith("text/event-stream")
+            lines = stream.iter_lines()
+            assert next(lines) == "retry: 2000"
+            first_id = next(lines).removeprefix("id: ")
+            hub.publish("jobs", "running", {"id": "x"})  # another topic: filtered out
+            made = http.post("/api/annotations", json={"run": RUN_ID, "frame": 3,
+                                                       "label": "transition"}).json()
+            (event,) = _read_events(lines, 1)
+        assert event["event"] == "annotations" and event["data"]["action"] == "created"
+        assert event["data"]["data"] == made and first_id.startswith(hub.epoch + "-")
+        http.patch(f"/api/annotations/{made['id']}", json={"label": "foot strike"})
+        http.delete(f"/api/annotations/{made['id']}")
+        # reconnecting with the last id seen gets what was missed, in order
+        with http.stream("GET", "/api/events", headers={"Last-Event-ID": event["id"]},
+                         params={"topics": "annotations"}) as stream:
+            missed = _read_events(stream.iter_lines(), 2)
+        assert [(e["data"]["action"], e["data"]["data"]["label"]) for e in missed] == [
+            ("updated", "foot strike"), ("deleted", "foot strike")]
+        # an id from before a restart (another hub) gets everything the new one kept
+        with http.stream("GET", "/api/events", headers={"Last-Event-ID": "0ther-99"},
+                         params={"topics": "annotations"}) as stream:
+            assert len(_read_events(stream.iter_lines(), 3)) == 3
+    jobs.shutdown()

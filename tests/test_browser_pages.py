@@ -158,3 +158,41 @@ def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
         page.close()
     finally:
         broken.unlink()
+
+
+def _live(page) -> None:
+    page.wait_for_function("document.body.dataset.live === 'open'", timeout=15_000)
+
+
+def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data_dir,
+                                                           demo_data) -> None:
+    context = browser.new_context()
+    mine, theirs, runs, jobs = (context.new_page() for _ in range(4))
+    for page, path in ((mine, "annotations"), (theirs, "annotations"), (runs, ""),
+                       (jobs, "jobs")):
+        page.goto(server.url + path)
+        _live(page)
+    assert runs.locator("header .live").inner_text() == "● live"
+
+    # an annotation added in one tab shows in the other
+    mine.locator("#frame").fill("7")
+    mine.locator("#label").fill("left heel strike")
+    mine.get_by_role("button", name="Add").click()
+    theirs.locator("#annotations td input[value='left heel strike']").wait_for(timeout=10_000)
+    # one made by the 3D scene (it writes to the store directly) shows in both
+    server.store.add({"run": demo_data.run_id, "frame": 9, "label": "from the scene"})
+    for page in (mine, theirs):
+        page.locator("#annotations td input[value='from the scene']").wait_for(timeout=10_000)
+
+    # a run file that appears in the data folder shows on the runs page
+    shutil.copy(data_dir / "demo/walking-graph.run.npz", data_dir / "demo/copy.run.npz")
+    runs.locator("#runs tr", has_text="demo--copy").wait_for(timeout=10_000)
+
+    # a job started elsewhere shows on the jobs page, then its end
+    started = server.jobs.start("overlay", {"run": demo_data.run_id})
+    row = jobs.locator(f"#job-{started.id}")
+    row.wait_for(timeout=10_000)
+    jobs.locator(f"#job-{started.id}[data-state=done]").wait_for(timeout=60_000)
+    assert "download video" in row.inner_text()
+    context.close()
+    (data_dir / "demo/copy.run.npz").unlink()

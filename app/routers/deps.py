@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 from fastapi import Depends, HTTPException, Request, Response
 
+from app.events import EventHub
 from app.jobs import JobManager
 from app.runs import Registry, RunData
 from app.store import AnnotationStore
@@ -26,6 +27,8 @@ class AppState:
     jobs: JobManager
     scene_url: str = ""
     upload_limit_bytes: int = 200 * 1024 * 1024
+    events: EventHub = field(default_factory=EventHub)
+    """Where annotations, runs and jobs changes are published (``/api/events`` streams them)."""
 
 
 def get_state(request: Request) -> AppState:
