@@ -113,10 +113,15 @@ def floor_distance(foreground: np.ndarray, band_px: int = 40, reach_px: int = 64
     height, width = foreground.shape
     far = np.float32(height + width)
     distance = np.full((height + 2, width + 2), far, np.float32)
-    has = foreground.any(axis=0)
-    if not has.any():
+    box = _grown_box(foreground, 0)
+    if box is None:
         return distance
-    rows = height - 1 - np.argmax(foreground[::-1], axis=0)
+    # each column's lowest foreground pixel, searched inside the silhouette's bounding box only
+    window = foreground[box]
+    has = np.zeros(width, bool)
+    has[box[1]] = window.any(axis=0)
+    rows = np.zeros(width, np.intp)
+    rows[box[1]] = box[0].stop - 1 - np.argmax(window[::-1], axis=0)
     bottom = int(rows[has].max())
     keep = has & (rows >= bottom - band_px)
     top = max(0, bottom - band_px - reach_px)
