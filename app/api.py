@@ -12,6 +12,8 @@ application from them. App-wide concerns (exception handlers, middleware) belong
 from __future__ import annotations
 
 from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -19,8 +21,12 @@ from app.routers import annotations, catalog, events, exports, jobs, pages, runs
 from app.routers.deps import AppState
 from app.routers.pages import STATIC_DIR
 from app.runs import PathOutsideError
+from app.security import SiteGuard, json_safe
+from gpdmgraph.errors import InputError
 
 __all__ = ["AppState", "create_app"]
+
+_LOOSE = {bytes: lambda b: b.decode("utf-8", "backslashreplace")}
 
 ROUTERS = (pages.router, runs.router, catalog.router, jobs.router, annotations.router,
            exports.router, uploads.router, events.router)
@@ -35,6 +41,20 @@ def create_app(state: AppState) -> FastAPI:
     @app.exception_handler(PathOutsideError)
     async def _outside(_: Request, exc: PathOutsideError) -> JSONResponse:
         return JSONResponse({"detail": str(exc)}, status_code=403)
+
+    @app.exception_handler(InputError)
+    async def _bad_input(_: Request, exc: InputError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=422)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        # The default handler echoes the input, and a NaN or a lone surrogate in it made the
+        # 422 itself fail as a 500; echo a copy strict JSON can encode.
+        return JSONResponse({"detail": json_safe(jsonable_encoder(exc.errors(),
+                                                                  custom_encoder=_LOOSE))},
+                            status_code=422)
+
+    app.add_middleware(SiteGuard, policy=state.site)
 
     for router in ROUTERS:
         app.include_router(router)

@@ -27,6 +27,7 @@ from app.job_kinds import job_kinds
 from app.jobs import JobManager
 from app.runs import Registry
 from app.scene import SceneView
+from app.security import SitePolicy, refusal, viser_request_filter
 from app.store import AnnotationStore
 from gpdmgraph.errors import InputError
 
@@ -42,6 +43,32 @@ class Session:
     gui: Gui
 
 DEFAULT_HOST = "127.0.0.1"
+_VISER_START = threading.Lock()
+
+
+def guarded_viser(policy: SitePolicy, **kwargs) -> viser.ViserServer:
+    """A ViserServer whose websocket server refuses other sites' handshakes.
+
+    viser has no hook for the handshake, but it opens its server with
+    ``websockets.asyncio.server.serve(..., process_request=...)`` while the constructor waits;
+    for that moment the call gets :func:`app.security.viser_request_filter` wrapped around
+    viser's own ``process_request`` (its static-file server). If a viser version opens its
+    server otherwise, :meth:`AppServer._own_page` still closes foreign tabs on connect."""
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+
+    def serve(*args, **options):
+        options["process_request"] = viser_request_filter(policy,
+                                                          options.get("process_request"))
+        return original(*args, **options)
+
+    with _VISER_START:
+        ws_server.serve = serve
+        try:
+            return viser.ViserServer(**kwargs)
+        finally:
+            ws_server.serve = original
 RESOLVE_TIMEOUT_S = 3.0
 
 
@@ -144,7 +171,8 @@ class AppServer:
         taken; the app refuses that, so the scene is where the printed URL says."""
         wanted = self.viser_port or self.port + 1
         check_address(self.host, (self.port, wanted))
-        self.viser = viser.ViserServer(host=self.host, port=wanted, verbose=False)
+        policy = SitePolicy(bound_host=self.host, ports=(self.port, wanted))
+        self.viser = guarded_viser(policy, host=self.host, port=wanted, verbose=False)
         self.viser_port = self.viser.get_port()
         if self.viser_port != wanted:
             self.viser.stop()
@@ -153,7 +181,7 @@ class AppServer:
         self.viser.on_client_connect(self._connect)
         self.viser.on_client_disconnect(self._disconnect)
         state = AppState(self.data_dir, self.registry, self.store, self.jobs,
-                         scene_url=self.scene_url, events=self.events)
+                         scene_url=self.scene_url, events=self.events, site=policy)
         config = uvicorn.Config(create_app(state), host=self.host, port=self.port,
                                 log_level="warning")
         self._uvicorn = uvicorn.Server(config)
@@ -171,11 +199,31 @@ class AppServer:
         return self
 
     def _connect(self, client: viser.ClientHandle) -> None:
+        if not self._own_page(client):
+            return
         scene = SceneView(client, self.registry)
         gui = Gui(client, scene, self.registry, self.store, jobs=self.jobs,
                   start_export=self.start_overlay_export, api_url=self.url)
         with self._sessions_lock:
             self.sessions[client.client_id] = Session(client, scene, gui)
+
+    def _own_page(self, client: viser.ClientHandle) -> bool:
+        """Second line of the websocket Origin check (the first refuses the handshake, see
+        :func:`guarded_viser`): a tab from another site gets no session and is closed."""
+        server = getattr(self.viser, "_websock_server", None)
+        connection = getattr(server, "_live_connections", {}).get(client.client_id)
+        request = getattr(connection, "request", None)
+        if request is None:
+            return True
+        headers = {k.lower(): v for k, v in request.headers.raw_items()}
+        policy = SitePolicy(bound_host=self.host, ports=(self.port, self.viser_port or 0))
+        if refusal(policy, "WEBSOCKET", headers) is None:
+            return True
+        log.warning("closed a 3D-scene connection from another site (%s)",
+                    headers.get("origin"))
+        connection.loop.call_soon_threadsafe(
+            lambda: connection.loop.create_task(connection.close(1008, "another site")))
+        return False
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._sessions_lock:

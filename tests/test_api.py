@@ -92,7 +92,7 @@ def client(data_dir: Path, tmp_path: Path) -> TestClient:
     jobs = JobManager({"slow": SLOW, **job_kinds(data_dir)})
     state = AppState(data_dir, Registry(data_dir), store, jobs, scene_url="http://x:1/",
                      upload_limit_bytes=1000)
-    with TestClient(create_app(state)) as c:
+    with TestClient(create_app(state), base_url="http://127.0.0.1") as c:
         yield c
     jobs.shutdown()
 
@@ -397,7 +397,7 @@ def test_broken_run_files_get_a_clear_422(client: TestClient, data_dir: Path) ->
 def _demo_client(data_dir: Path, tmp_path: Path) -> TestClient:
     state = AppState(data_dir, Registry(data_dir), AnnotationStore(tmp_path / "a.sqlite"),
                      JobManager({}))
-    return TestClient(create_app(state))
+    return TestClient(create_app(state), base_url="http://127.0.0.1")
 
 
 def test_the_demo_run_opens_with_its_capture_and_model(demo_data, tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from fastapi import Depends, HTTPException, Request, Response
 from app.events import EventHub
 from app.jobs import JobManager
 from app.runs import Registry, RunData
+from app.security import SitePolicy
 from app.store import AnnotationStore
 from gpdmgraph.errors import InputError
 
@@ -29,6 +30,8 @@ class AppState:
     upload_limit_bytes: int = 200 * 1024 * 1024
     events: EventHub = field(default_factory=EventHub)
     """Where annotations, runs and jobs changes are published (``/api/events`` streams them)."""
+    site: SitePolicy = field(default_factory=SitePolicy)
+    """Which Host and Origin headers are the app's own (app.security)."""
 
 
 def get_state(request: Request) -> AppState:
