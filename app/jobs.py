@@ -112,8 +112,12 @@ class JobManager:
     """Starts, tracks and cancels jobs of the registered kinds."""
 
     def __init__(self, kinds: dict[str, JobKind], workers: int = 1,
-                 progress_interval_s: float = 0.2):
+                 progress_interval_s: float = 0.2,
+                 guard: Callable[[dict[str, Path]], None] | None = None):
         self.kinds = dict(kinds)
+        self.guard = guard
+        """Raises (JobParamError, 409) for outputs that would replace a file in use, even with
+        overwrite (app.guard.OutputGuard.check); checked at submission and at start."""
         self._jobs: dict[str, Job] = {}
         self._lock = threading.Lock()
         self._start_lock = threading.Lock()  # check outputs and reserve them as one step
@@ -148,6 +152,8 @@ class JobManager:
         outputs = {} if spec.outputs is None else spec.outputs(model)
         if not getattr(model, "overwrite", False):
             self._refuse_taken(outputs)
+        if self.guard is not None:
+            self.guard(outputs)
         return model, outputs
 
     def _reserved(self, skip: Job | None = None) -> set[Path]:
@@ -202,6 +208,8 @@ class JobManager:
         try:
             if not getattr(model, "overwrite", False):
                 self._refuse_taken(job.outputs, skip=job)  # written since it was queued
+            if self.guard is not None:
+                self.guard(job.outputs)  # in use by a run made since it was queued
             result = self.kinds[job.kind].run(model, report)
         except Cancelled:
             self._finish(job, "cancelled", error="cancelled")

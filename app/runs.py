@@ -11,7 +11,6 @@ does not resolve inside the data folder.
 
 from __future__ import annotations
 
-import json
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,9 +18,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from app.index import DataIndex
 from gpdmgraph.errors import BundleError, InputError
 from gpdmgraph.track.filter import STAGES
 from gpdmgraph.track.run import TrackingRun
+from gpdmgraph.validate import check_text
 
 RUN_SUFFIX = ".run.npz"
 MODEL_SUFFIX = ".gpdmgraph.npz"
@@ -33,13 +34,17 @@ class PathOutsideError(InputError):
 
 
 def inside(root: Path, relative: str | Path) -> Path:
-    """``root / relative`` resolved, refusing absolute paths, ``..`` escapes and symlinks out."""
+    """``root / relative`` resolved, refusing absolute paths, ``..`` escapes and symlinks out;
+    a NUL, a lone surrogate or an over-long name is an InputError (a 4xx), not a crash."""
     root = Path(root).resolve()
+    check_text(str(relative), f"path {str(relative)[:60]!r}", max_len=1024)
     candidate = Path(relative)
-    if candidate.is_absolute():
-        resolved = candidate.resolve()
-    else:
-        resolved = (root / candidate).resolve()
+    try:
+        resolved = candidate.resolve() if candidate.is_absolute() else (root / candidate).resolve()
+    except (OSError, ValueError) as exc:
+        raise InputError(f"path {str(relative)[:60]!r} cannot be used ({exc})") from None
+    if any(len(part.encode()) > 255 for part in resolved.parts):
+        raise InputError(f"path {str(relative)[:60]!r} has a name longer than 255 bytes")
     if resolved != root and root not in resolved.parents:
         raise PathOutsideError(f"path {str(relative)!r} is outside the data folder")
     return resolved
@@ -143,13 +148,25 @@ class RunData:
         return out
 
 
-def load_run(path: Path, run_id: str, data_dir: Path) -> RunData:
+def load_run(path: Path, run_id: str, data_dir: Path,
+             roots: list[Path] | None = None) -> RunData:
     """Read and check a run file (:meth:`TrackingRun.load`, the one reader of the contract);
-    RunFileError names what is wrong."""
+    RunFileError names what is wrong. The bundle and model it names are used only when they
+    resolve (symlinks followed) inside the data folder or one of ``roots`` (the folders of runs
+    given on the command line): a header cannot make the app serve files from elsewhere."""
     run = TrackingRun.load(path)
+    allowed = [Path(data_dir).resolve(), *(Path(r).resolve() for r in roots or [])]
     return RunData(run_id, path, run.header, run.arrays,
-                   _referenced(run.header.get("bundle"), path, data_dir),
-                   _referenced(run.header.get("model"), path, data_dir))
+                   _confined(_referenced(run.header.get("bundle"), path, data_dir), allowed),
+                   _confined(_referenced(run.header.get("model"), path, data_dir), allowed))
+
+
+def _confined(path: Path | None, roots: list[Path]) -> Path | None:
+    """``path`` if it resolves inside one of ``roots``, else None (treated as not on disk)."""
+    if path is None:
+        return None
+    resolved = path.resolve()
+    return resolved if any(resolved == r or r in resolved.parents for r in roots) else None
 
 
 def _referenced(value: object, run_path: Path, data_dir: Path) -> Path | None:
@@ -227,13 +244,21 @@ class Registry:
     def __init__(self, data_dir: Path, extra_runs: list[Path] | None = None):
         self.data_dir = Path(data_dir).resolve()
         self.extra_runs = [Path(p).resolve() for p in extra_runs or []]
+        self.roots = sorted({p.parent for p in self.extra_runs})
+        """Folders besides the data folder whose files may be served: those of the runs given
+        on the command line (their bundles usually sit beside them)."""
+        self.index = DataIndex(self.data_dir)
         self._runs: dict[str, RunData] = {}
         self._videos: dict[Path, VideoFrames] = {}
         self._lock = threading.RLock()
 
-    def run_files(self) -> dict[str, Path]:
-        """Every run file by id (under the data folder, then those given by path)."""
-        files = sorted(self.data_dir.rglob("*" + RUN_SUFFIX)) + self.extra_runs
+    def run_files(self, refresh: bool = True, force: bool = True) -> dict[str, Path]:
+        """Every run file by id (under the data folder, then those given by path). The index is
+        brought up to date first (``force``); a lookup (``force=False``) refreshes it at most
+        every half second, so frame requests cost no file-system walk."""
+        if refresh:
+            self.index.refresh(force=force)
+        files = self.index.files(RUN_SUFFIX) + self.extra_runs
         out: dict[str, Path] = {}
         for path in files:
             if path.name.startswith("."):
@@ -257,13 +282,15 @@ class Registry:
     def run(self, run_id: str) -> RunData:
         """A run by id (KeyError when unknown); loaded once, reloaded when the file changes."""
         with self._lock:
-            files = self.run_files()
+            files = self.run_files(force=False)
+            if run_id not in files and self.index.refresh(force=True):  # new since the last look
+                files = self.run_files(refresh=False)
             if run_id not in files:
                 raise KeyError(f"unknown run {run_id!r}")
             path = files[run_id]
             cached = self._runs.get(run_id)
             if cached is None or cached.path != path or _mtime(path) != cached.mtime:
-                cached = load_run(path, run_id, self.data_dir)
+                cached = load_run(path, run_id, self.data_dir, self.roots)
                 cached.mtime = _mtime(path)
                 self._runs[run_id] = cached
             return cached
@@ -274,38 +301,56 @@ class Registry:
         for run_id in self.run_ids():
             try:
                 out.append(self.run(run_id).summary())
-            except InputError as exc:
+            except (InputError, OSError, ValueError) as exc:  # one bad file breaks no one
                 out.append({"id": run_id, "error": str(exc)})
         return out
 
     def models(self) -> list[dict]:
-        return [{"id": p.relative_to(self.data_dir).as_posix(), "bytes": p.stat().st_size}
-                for p in sorted(self.data_dir.rglob("*" + MODEL_SUFFIX))]
+        """Model files of the data folder; an unreadable one is an entry with its error."""
+        self.index.refresh(force=True)
+        out = []
+        for path in self.index.files(MODEL_SUFFIX):
+            entry: dict = {"id": path.relative_to(self.data_dir).as_posix()}
+            try:
+                entry["bytes"] = path.stat().st_size
+                entry.update(model_header(path))
+            except (InputError, OSError) as exc:
+                entry["error"] = str(exc)
+            out.append(entry)
+        return out
 
     def mocap(self) -> list[dict]:
         """Bundled motions (``{"id": name, "bundled": true}``), then mocap files in the folder."""
         from gpdmgraph import datasets
 
-        files = sorted(p for suffix in MOCAP_SUFFIXES for p in self.data_dir.rglob("*" + suffix))
+        self.index.refresh(force=True)
+        files = sorted(p for suffix in MOCAP_SUFFIXES for p in self.index.files(suffix))
         return ([{"id": name, "bundled": True} for name in datasets.names()]
                 + [{"id": p.relative_to(self.data_dir).as_posix(), "bundled": False}
                    for p in files if not p.name.startswith(".")])
 
     def bundles(self) -> list[dict]:
+        """Capture bundles (folders with camera.json and video.mp4); one whose camera.json or
+        meta.json cannot be read is an entry with its error."""
+        from gpdmgraph.vision.bundle import _load_meta
+        from gpdmgraph.vision.camera import Camera
+
+        self.index.refresh(force=True)
         out = []
-        for camera in sorted(self.data_dir.rglob("camera.json")):
+        for camera in self.index.files(name="camera.json"):
             folder = camera.parent
-            if not (folder / "video.mp4").is_file():
+            if not self.index.has(folder / "video.mp4"):
                 continue
-            meta = {}
-            if (folder / "meta.json").is_file():
-                try:
-                    meta = json.loads((folder / "meta.json").read_text())
-                except (OSError, json.JSONDecodeError):
-                    meta = {}
-            out.append({"id": folder.relative_to(self.data_dir).as_posix(),
-                        "has_truth": (folder / "truth.npz").is_file(),
-                        "frames": meta.get("n_frames"), "source": meta.get("source")})
+            entry: dict = {"id": folder.relative_to(self.data_dir).as_posix(),
+                           "has_truth": (folder / "truth.npz").is_file()}
+            try:
+                Camera.load(camera)
+                meta = _load_meta(folder / "meta.json") if (folder / "meta.json").is_file() \
+                    else {}
+                entry.update(frames=meta.get("n_frames"), source=meta.get("source"))
+            except InputError as exc:
+                entry["error"] = str(exc)
+            out.append(entry)
         return out
 
     def bundle_dir(self, bundle_id: str) -> Path:
@@ -316,10 +361,40 @@ class Registry:
         return folder
 
     def video(self, bundle_dir: Path) -> VideoFrames:
+        """The video frames of a bundle whose files all resolve inside the allowed folders
+        (a symlinked video.mp4 pointing elsewhere is refused: PathOutsideError, a 403)."""
+        roots = [self.data_dir, *self.roots]
+        for name in ("video.mp4", "background.png", "camera.json", "truth.npz", "meta.json"):
+            path = bundle_dir / name
+            if path.exists() and _confined(path, roots) is None:
+                raise PathOutsideError(f"{name} of bundle {bundle_dir.name!r} is a link to a "
+                                       "file outside the data folder")
         with self._lock:
             if bundle_dir not in self._videos:
                 self._videos[bundle_dir] = VideoFrames(bundle_dir)
             return self._videos[bundle_dir]
+
+
+def model_header(path: Path) -> dict:
+    """Method, spaces and version of a model file, read from its header alone (the arrays are
+    not loaded); a file that is not a readable model raises ModelFileError."""
+    import zipfile
+
+    from gpdmgraph.errors import ModelFileError
+    from gpdmgraph.graph.io import read_header
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not isinstance(data, np.lib.npyio.NpzFile) or "header" not in data.files:
+                raise ModelFileError("not a gpdmgraph model file (no 'header' field)", path)
+            header = read_header({"header": data["header"]})
+    except ModelFileError as exc:
+        raise (exc if exc.path else ModelFileError(str(exc), path)) from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise ModelFileError(f"cannot read model file: truncated or corrupt ({exc})",
+                             path) from None
+    return {"method": header.get("method"), "spaces": header.get("n_spaces"),
+            "version": header.get("version")}
 
 
 def _mtime(path: Path) -> float:

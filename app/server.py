@@ -22,6 +22,7 @@ import viser
 
 from app.api import AppState, create_app
 from app.events import EventHub, RunWatcher, connect
+from app.guard import OutputGuard
 from app.gui import Gui
 from app.job_kinds import job_kinds
 from app.jobs import JobManager
@@ -143,7 +144,9 @@ class AppServer:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.registry = Registry(self.data_dir, self.runs)
         self.store = AnnotationStore(self.data_dir / "annotations.sqlite")
-        self.jobs = JobManager(job_kinds(self.data_dir, self.registry, api_url=self.url))
+        self.jobs = JobManager(job_kinds(self.data_dir, self.registry, api_url=self.url),
+                               guard=OutputGuard(self.data_dir, self.registry,
+                                                 self.store.path).check)
         self.events = EventHub()
         """Annotations, runs and jobs as they change (:mod:`app.events`): the pages follow it
         at /api/events; a scene subscribes with ``events.subscribe(callback)``."""

@@ -19,10 +19,15 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from gpdmgraph.validate import text_problem
+
 log = logging.getLogger(__name__)
 
 MAX_LABEL = 80
 MAX_NOTE = 2000
+MAX_ID = 1024
+"""Longest run id stored with an annotation."""
+INT64_MAX = 2**63 - 1
 FIELDS = ("id", "run", "frame", "frame_end", "label", "note", "created", "updated")
 
 _SCHEMA = """
@@ -75,6 +80,12 @@ def validate(fields: dict, partial: bool = False) -> dict:
     if missing:
         raise AnnotationError(f"missing field(s) {sorted(missing)}")
     out: dict = {}
+    for key in ("run", "label", "note"):
+        value = fields.get(key)
+        if isinstance(value, str):
+            problem = text_problem(value, max_len=MAX_NOTE if key == "note" else MAX_ID)
+            if problem is not None:
+                raise AnnotationError(f"field {key!r} {problem}")
     if "run" in fields:
         run = fields["run"]
         if not isinstance(run, str) or not run.strip():
@@ -171,6 +182,8 @@ class AnnotationStore:
         return item
 
     def get(self, annotation_id: int) -> Annotation | None:
+        if not _storable_id(annotation_id):
+            return None
         db = self._connect()
         try:
             row = db.execute("SELECT * FROM annotations WHERE id = ?",
@@ -198,6 +211,8 @@ class AnnotationStore:
         data = validate(fields, partial=True)
         if "run" in data:
             raise AnnotationError("field 'run' cannot be changed")
+        if not _storable_id(annotation_id):
+            return None
         with self._write() as db:
             row = db.execute("SELECT * FROM annotations WHERE id = ?",
                              (annotation_id,)).fetchone()
@@ -218,6 +233,8 @@ class AnnotationStore:
 
     def delete(self, annotation_id: int) -> bool:
         """Remove one annotation; False when the id is unknown."""
+        if not _storable_id(annotation_id):
+            return False
         with self._write() as db:
             row = db.execute("SELECT * FROM annotations WHERE id = ?",
                              (annotation_id,)).fetchone()
@@ -239,6 +256,12 @@ class AnnotationStore:
 
     def to_json(self, run: str | None = None) -> str:
         return json.dumps([a.to_dict() for a in self.list(run)], indent=1)
+
+
+def _storable_id(annotation_id: object) -> bool:
+    """An id SQLite can hold (a 64-bit integer): larger ones name no annotation."""
+    return isinstance(annotation_id, int) and not isinstance(annotation_id, bool) and \
+        -INT64_MAX - 1 <= annotation_id <= INT64_MAX
 
 
 def _row(row: sqlite3.Row) -> Annotation:

@@ -7,7 +7,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.routers.deps import State, load_run
 from app.runs import RunData
-from app.store import MAX_LABEL, MAX_NOTE, AnnotationError
+from app.store import MAX_ID, MAX_LABEL, MAX_NOTE, AnnotationError
 from gpdmgraph.errors import InputError
 
 router = APIRouter(prefix="/api/annotations", tags=["annotations"])
@@ -17,9 +17,10 @@ class AnnotationIn(BaseModel):
     """A new annotation: frame (0-based) or frame range of a run, with a label and a note."""
 
     model_config = ConfigDict(extra="forbid")
-    run: str = Field(min_length=1, description="run id")
-    frame: int = Field(ge=0, description="first frame, 0-based")
-    frame_end: int | None = Field(None, ge=0, description="last frame of a range (inclusive)")
+    run: str = Field(min_length=1, max_length=MAX_ID, description="run id")
+    frame: int = Field(ge=0, strict=True, description="first frame, 0-based (true is not a frame)")
+    frame_end: int | None = Field(None, ge=0, strict=True,
+                                  description="last frame of a range (inclusive)")
     label: str = Field(min_length=1, max_length=MAX_LABEL, examples=["tracking lost"])
     note: str = Field("", max_length=MAX_NOTE)
 
@@ -28,8 +29,8 @@ class AnnotationPatch(BaseModel):
     """Fields to change on an annotation (all optional; the run cannot change)."""
 
     model_config = ConfigDict(extra="forbid")
-    frame: int | None = Field(None, ge=0)
-    frame_end: int | None = Field(None, ge=0)
+    frame: int | None = Field(None, ge=0, strict=True)
+    frame_end: int | None = Field(None, ge=0, strict=True)
     label: str | None = Field(None, min_length=1, max_length=MAX_LABEL)
     note: str | None = Field(None, max_length=MAX_NOTE)
 

@@ -12,7 +12,7 @@ from fastapi import Depends, HTTPException, Request, Response
 
 from app.events import EventHub
 from app.jobs import JobManager
-from app.runs import Registry, RunData
+from app.runs import PathOutsideError, Registry, RunData
 from app.security import SitePolicy
 from app.store import AnnotationStore
 from gpdmgraph.errors import InputError
@@ -73,6 +73,8 @@ def frame_response(state: AppState, folder: Path, t: int, fmt: str) -> Response:
         data = state.registry.video(folder).jpeg(t)
     except IndexError as exc:
         raise HTTPException(422, str(exc)) from None
+    except PathOutsideError:
+        raise  # 403 (app.api's handler)
     except InputError as exc:
         raise HTTPException(422, f"capture bundle cannot be read: {exc}") from None
     if fmt == "png":

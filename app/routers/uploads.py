@@ -7,6 +7,7 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, UploadFile
 
+from app.guard import OutputGuard
 from app.routers.deps import State
 from app.runs import inside
 from gpdmgraph.atomic import atomic_path
@@ -34,6 +35,12 @@ async def upload(state: State, request: Request, file: UploadFile,
                                  f"{file.filename!r}")
     folder = inside(state.data_dir, dest)
     target = inside(state.data_dir, folder / name)
+    blocker = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise HTTPException(409, f"dest {dest[:80]!r}: {blocker.name} is a file, not a folder")
+    why = OutputGuard(state.data_dir, state.registry, state.store.path).reason(target)
+    if why is not None:  # never replace the database or a file a run's bundle or model is
+        raise HTTPException(409, f"{name} {why}; upload it under another name or folder")
     folder.mkdir(parents=True, exist_ok=True)
     size = 0
     with atomic_path(target) as tmp, open(tmp, "wb") as handle:
