@@ -68,7 +68,7 @@ def rescanning(registry: Registry) -> None:
         files = sorted(registry.data_dir.rglob("*" + RUN_SUFFIX)) + registry.extra_runs
         return {registry.id_of(p): p for p in files if not p.name.startswith(".")}
 
-    registry._run_files = run_files  # type: ignore[method-assign]
+    registry.run_files = run_files  # type: ignore[method-assign]
 
 
 class Served:
