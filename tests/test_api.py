@@ -473,7 +473,7 @@ def test_annotations_jobs_and_runs_are_published(data_dir: Path, tmp_path: Path)
     events: list[Event] = []
     hub.subscribe(events.append)
     state = AppState(data_dir, Registry(data_dir), store, jobs, events=hub)
-    with TestClient(create_app(state)) as client:
+    with TestClient(create_app(state), base_url="http://127.0.0.1") as client:
         made = client.post("/api/annotations", json={"run": RUN_ID, "frame": 2,
                                                      "label": "foot strike"}).json()
         client.patch(f"/api/annotations/{made['id']}", json={"note": "left"})

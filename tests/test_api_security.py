@@ -119,8 +119,11 @@ def test_the_scene_websocket_refuses_other_sites(data):
         assert refused.value.response.status_code == 403
         with pytest.raises(InvalidStatus):
             connect(scene, additional_headers={"Host": "evil.example"}, open_timeout=5)
-        with connect(scene, origin=f"http://127.0.0.1:{port}", open_timeout=5) as own:
-            assert own.protocol.state.name == "OPEN"
+        import viser
+
+        with connect(scene, origin=f"http://127.0.0.1:{port + 1}", open_timeout=5,
+                     subprotocols=[f"viser-v{viser.__version__}"]) as own:
+            assert own.response.status_code == 101  # the scene's own page is let in
         import httpx2 as httpx
 
         rest = f"http://127.0.0.1:{port}/api/annotations"
