@@ -1,6 +1,9 @@
-"""The app in headless Chromium (Debian's, driven by Playwright): two tabs with their own time
-cursors, click a latent island to see its pose, toggle layers, step the live filter, read joint
-angles, annotate, restart; takes the docs/ screenshots of the three uses."""
+"""The app in headless Chromium (Debian's, driven by Playwright) on what ``gpdmgraph demo``
+makes: two tabs with their own time cursors, click a latent island to see its pose, toggle
+layers, step the live filter and read what each stage did, open a shared link comparing two
+runs, reload, the coach's full-window video, annotate (also from the REST API, seen without a
+reload), restart; pixels checked (the video frame, the error curves, the annotation marks);
+takes the docs/ screenshots. A recording of a run opens offline with no server."""
 
 from __future__ import annotations
 
@@ -13,7 +16,6 @@ from pathlib import Path
 import httpx2 as httpx
 import numpy as np
 import pytest
-from test_api import RUN_ID, make_small_run
 
 from app.server import AppServer
 
@@ -105,15 +107,48 @@ def _tab(page, name: str) -> None:
     time.sleep(0.8)
 
 
-def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
+def _element_image(locator) -> np.ndarray:
+    """A BGR screenshot of one element."""
+    import cv2
+
+    png = locator.screenshot()
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+
+
+def _color_pixels(bgr: np.ndarray, rgb: tuple[int, int, int], tol: int = 40) -> int:
+    """Pixels within ``tol`` of a colour (per channel), in a BGR image."""
+    diff = np.abs(bgr.astype(int) - np.array(rgb[::-1]))
+    return int(np.sum(diff.max(axis=2) <= tol))
+
+
+def _plot(page, title: str):
+    """The uPlot element whose title is ``title``."""
+    return page.locator(".uplot", has=page.get_by_text(title, exact=True)).first
+
+
+def _demo_with_two_runs(demo_data, folder: Path) -> tuple[str, str]:
+    """A copy of what ``gpdmgraph demo`` made, plus the switching baseline tracked on the same
+    capture and model (as the Jobs page would): the two runs to compare."""
+    from app import pipeline
+
+    shutil.copytree(demo_data.data_dir, folder)
+    pipeline.track(folder, "demo/walking-test", "demo/walking.gpdmgraph.npz",
+                   "demo/walking-switching.run.npz", "switching", particles=200, seed=0)
+    return demo_data.run_id, "demo--walking-switching"
+
+
+def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: Path) -> None:
     if shutil.which(CHROMIUM) is None and not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} is missing: install Debian's chromium (apt-get install chromium)")
     from playwright.sync_api import sync_playwright
 
-    make_small_run(tmp_path)
+    from app.colors import COMPARE_RGB, TRACKED_RGB
+
+    data = tmp_path / "data"
+    run_id, other_id = _demo_with_two_runs(demo_data, data)
     shots = DOCS if UPDATE_DOCS else tmp_path
     port = _free_port()
-    server = AppServer(tmp_path, port=port, viser_port=_free_port()).start()
+    server = AppServer(data, port=port, viser_port=_free_port()).start()
     width, height = 1400, 1000
     try:
         assert server.host == "127.0.0.1"
@@ -121,17 +156,21 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
             page = browser.new_page(viewport={"width": width, "height": height})
             page.goto(server.url)
-            _wait_text(page, RUN_ID)
+            _wait_text(page, run_id)
             assert page.locator("a.scene").get_attribute("href") == server.scene_url
-            page.goto(server.scene_url)
+            page.goto(server.scene_url + f"?run={run_id}")
             page.locator("canvas").first.wait_for(timeout=20000)
-            _wait_text(page, "0 / 29")
+            _wait_text(page, "0 / 29", 60)
             _dismiss_software_webgl_toast(page)
             other = browser.new_page(viewport={"width": 900, "height": 700})
-            other.goto(server.scene_url)
-            _wait_text(other, "0 / 29")
+            other.goto(server.scene_url + f"?run={run_id}")
+            _wait_text(other, "0 / 29", 60)
             assert _until(lambda: len(server.sessions) == 2)
             mine, theirs = (server.sessions[k] for k in sorted(server.sessions))
+            assert _until(lambda: mine.scene.run.id == run_id and theirs.scene.run.id == run_id)
+            # the demo run opens whole: its capture (video, camera) and its model (trajectories)
+            assert mine.scene.video is not None and mine.scene.camera is not None
+            assert mine.scene.layout.from_model
             time.sleep(1.5)
             assert _canvas_spread(page) > 5.0, "the 3D canvas is blank"
             shot0 = page.locator("canvas").first.screenshot()
@@ -148,6 +187,8 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             assert page.get_by_text("of 200").first.inner_text() != numbers0
             time.sleep(0.5)
             assert page.locator("canvas").first.screenshot() != shot0
+            # the address follows the cursor
+            assert _until(lambda: "frame=21" in page.url), page.url
 
             # drag the frame slider itself: press on its track near the end, drag to a third
             # and release. On a loaded machine the software-WebGL client sometimes restarts its
@@ -188,47 +229,107 @@ def test_three_uses_in_two_tabs_then_restart(tmp_path: Path) -> None:
             _checkbox(page, "Ground truth").dispatch_event("click")
             assert _until(lambda: scene.visible["truth"] and scene._handles["truth"].visible)
 
-            # step-through: the filter tab, live filter two stages in
+            # step-through: the filter tab, the live filter three stages in, each explained
+            scene.clear_pick()
             _tab(page, "Filter")
             page.get_by_text("Start live filter").first.dispatch_event("click")
             _wait_text(page, "stage init", 30)
-            page.get_by_text("Next stage").first.dispatch_event("click")
-            _wait_text(page, "stage likelihood", 30)
-            page.get_by_text("Next stage").first.dispatch_event("click")
-            _wait_text(page, "stage resampling", 30)
+            for stage, says in (("likelihood", "the heaviest particle has"),
+                                ("resampling", "distinct particles survived"),
+                                ("inter_transition", "particles jumped")):
+                page.get_by_text("Next stage").first.dispatch_event("click")
+                _wait_text(page, f"stage {stage}", 30)
+                _wait_text(page, says, 30)
+            assert page.get_by_text("live filter", exact=False).count() > 0
             page.get_by_role("button", name="body", exact=True).click()
             page.mouse.move(200, 950)
             time.sleep(1.2)
             page.screenshot(path=str(shots / "screenshot_stepthrough.png"))
 
-            # coach: go to a frame by number, joint angles and the 2D overlay next to the body
-            scene.clear_pick()
-            goto = _input(page, "Go to frame")
-            goto.fill("12")
-            goto.press("Enter")
-            assert _until(lambda: scene.frame == 12), f"go to frame moved to {scene.frame}"
-            _tab(page, "Coach")
+            # a shared link: another run compared, a frame, the Coach tab
+            link = (server.scene_url + f"?run={run_id}&frame=12&view=body&tab=Coach"
+                    f"&compare={other_id}")
+            page.goto(link)
+            assert _until(lambda: server.sessions and next(iter(server.sessions.values()))
+                          .scene.frame == 12 and len(next(iter(server.sessions.values()))
+                                                      .scene.compared) == 1, 30.0)
+            mine = next(iter(server.sessions.values()))
+            scene = mine.scene
+            assert scene.run.id == run_id and scene.compared[0].id == other_id
+            _dismiss_software_webgl_toast(page)
+            assert _until(lambda: page.get_by_role("tab", name="Coach")
+                          .get_attribute("aria-selected") == "true")
             _wait_text(page, "joint angles, frame 12")
             assert page.get_by_text("knee flexion").count() > 0
-            page.get_by_role("button", name="body", exact=True).click()
+            _wait_text(page, "vs this run")
+            # pixels: the video frame under the bodies, and both runs' error curves
+            overlay = page.locator("div", has=page.get_by_text("video + bodies", exact=True)
+                                   ).filter(has=page.locator("img")).last.locator("img").first
+            video = _element_image(overlay)
+            assert video.std() > 10.0, "the coach's video frame is blank"
+            assert _color_pixels(video, TRACKED_RGB) > 20, "no tracked outline over the video"
+            error_plot = _plot(page, "15-marker error (mm)")
+            error_plot.scroll_into_view_if_needed()
+            time.sleep(1.0)
+            curves = _element_image(error_plot)
+            assert _color_pixels(curves, TRACKED_RGB) > 40, "the error plot has no curve"
+            assert _color_pixels(curves, COMPARE_RGB[0]) > 40, "no compared run's curve"
+            diff = _element_image(_plot(page, "difference per frame (mm, > 0: worse)"))
+            assert _color_pixels(diff, COMPARE_RGB[0]) > 40, "the difference plot is empty"
             page.mouse.move(200, 950)
-            time.sleep(1.2)
-            page.screenshot(path=str(shots / "screenshot_coach.png"))
+            time.sleep(1.0)
+            page.screenshot(path=str(shots / "screenshot_compare.png"))
 
+            # a reload comes back to the same run, frame, tab and compared run
+            page.reload()
+            assert _until(lambda: len(server.sessions) == 1 and next(iter(
+                server.sessions.values())).client.client_id != mine.client.client_id, 30.0)
+            mine = next(iter(server.sessions.values()))
+            scene = mine.scene
+            assert _until(lambda: scene.frame == 12 and len(scene.compared) == 1, 30.0)
+            assert _until(lambda: page.get_by_role("tab", name="Coach")
+                          .get_attribute("aria-selected") == "true")
+            _dismiss_software_webgl_toast(page)
+
+            # the coach's full-window video: the video fills the window, the bodies over it
+            page.get_by_text("Video full window").first.dispatch_event("click")
+            assert _until(lambda: scene.full_window and scene.view_name == "camera")
+            time.sleep(2.0)
+            canvas = _element_image(page.locator("canvas").first)
+            assert canvas.std() > 20.0, "no video behind the bodies"
+            assert _color_pixels(canvas, TRACKED_RGB, tol=60) > 50, "no tracked body"
+            page.screenshot(path=str(shots / "screenshot_coach.png"))
+            page.get_by_text("Leave full window").first.dispatch_event("click")
+            assert _until(lambda: not scene.full_window)
+
+            # annotations: one at the cursor from the Notes tab, a range from the REST API,
+            # both on the timeline of the open tab without a reload
             _tab(page, "Notes")
+            slider_row = page.get_by_role("slider").first.locator("xpath=../..")
+            before = _element_image(slider_row)
             page.get_by_text("Add at cursor").first.dispatch_event("click")
-            assert _until(lambda: bool(server.store.list(RUN_ID)))
+            assert _until(lambda: bool(server.store.list(run_id)))
+            created = httpx.post(server.url + "api/annotations", json={
+                "run": run_id, "frame": 20, "frame_end": 26, "label": "turn", "note": ""})
+            assert created.status_code in (200, 201), created.text
+            _wait_text(page, "turn ▸", 10)
+            _wait_text(page, "◂", 10)
+            time.sleep(0.5)
+            after = _element_image(slider_row)
+            assert after.shape == before.shape
+            assert np.abs(after.astype(int) - before).max(axis=2).astype(bool).sum() > 30, \
+                "the annotation marks drew nothing under the slider"
             browser.close()
     finally:
         server.stop()
 
-    restarted = AppServer(tmp_path, port=_free_port(), viser_port=_free_port()).start()
+    restarted = AppServer(data, port=_free_port(), viser_port=_free_port()).start()
     try:
-        items = httpx.get(restarted.url + "api/annotations", params={"run": RUN_ID}).json()
+        items = httpx.get(restarted.url + "api/annotations", params={"run": run_id}).json()
     finally:
         restarted.stop()
-    assert len(items) == 1 and items[0]["label"] == "tracking lost"
-    assert items[0]["frame"] == 12
+    assert sorted((a["frame"], a["label"]) for a in items) == [(12, "tracking lost"),
+                                                               (20, "turn")]
 
 
 def test_recording_opens_offline_with_no_server(demo_data, tmp_path: Path) -> None:

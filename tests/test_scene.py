@@ -378,7 +378,9 @@ def test_annotations_and_runs_made_elsewhere_reach_an_open_tab(scene: SceneView,
         store.add({"run": RUN_ID, "frame": 4, "label": "heel strike", "note": ""})
         store.add({"run": RUN_ID, "frame": 10, "frame_end": 15, "label": "turn", "note": ""})
         assert gui.notes.refresh_if_changed() is True
-        assert gui.playback.slider.marks == ((4, "heel strike"), (10, "turn ▸"), (15, "◂"))
+        assert gui.playback.marks == ((4, "heel strike"), (10, "turn ▸"), (15, "◂"))
+        sent = [(m.value, m.label) for m in gui.playback.slider._marks]
+        assert sent == [(0, "0"), (4, "heel strike"), (10, "turn ▸"), (15, "◂"), (29, "29")]
         assert "frame 10–15: **turn**" in gui.notes.list.content
         assert gui.notes.refresh_if_changed() is False
         # a run written by a job appears in the run list and among the runs to compare

@@ -56,7 +56,7 @@ class NotesPanel:
             return
         items = self.ctx.store.list(run.id)
         self._shown = annotation_key(items)
-        self.playback.slider.marks = timeline_marks(items) or None
+        self.playback.set_marks(timeline_marks(items))
         lines = [f"- frame {a.frame}" + (f"–{a.frame_end}" if a.frame_end is not None else "")
                  + f": **{a.label}** {a.note}" for a in items]
         self.list.content = "\n".join(lines) or "no annotations yet"

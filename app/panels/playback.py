@@ -13,6 +13,8 @@ from __future__ import annotations
 import threading
 import time
 
+from viser._messages import GuiSliderMark
+
 from app.panels import Context
 from app.runs import RunData
 
@@ -26,6 +28,8 @@ class PlaybackPanel:
     def __init__(self, ctx: Context):
         self.ctx = ctx
         self.playing = False
+        self.marks: tuple[tuple[int, str], ...] = ()
+        """The annotation marks shown under the slider."""
         self.lock = threading.RLock()
         gui = ctx.gui
         with gui.add_folder("Playback"):
@@ -62,6 +66,18 @@ class PlaybackPanel:
         self.goto.max = run.n_frames - 1
         self.loop_range.max = last
         self.loop_range.value = (0, last)
+
+    def set_marks(self, marks: tuple[tuple[int, str], ...]) -> None:
+        """Marks (frame, label) under the frame slider, beside its first and last frame.
+        viser 1.1.1 keeps a slider's marks in the private ``_marks`` prop (a public ``marks``
+        attribute would stay on the server), as ``GuiSliderMark`` values."""
+        last = int(self.slider.max)
+        ends = [(0, "0"), (last, str(last))]
+        taken = {frame for frame, _ in marks}
+        everything = sorted([*marks, *(m for m in ends if m[0] not in taken)])
+        self.marks = tuple(marks)
+        self.slider._marks = tuple(GuiSliderMark(value=float(frame), label=label)
+                                   for frame, label in everything)
 
     @property
     def frame(self) -> int:
