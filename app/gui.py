@@ -29,6 +29,7 @@ from app.colors import (
     TRUTH_RGB,
     swatch_legend,
 )
+from app.events import EventHub
 from app.layout import VIEWS
 from app.panels import Context, ExportStarter
 from app.panels.coach import CoachPanel
@@ -45,7 +46,9 @@ from app.store import AnnotationStore
 log = logging.getLogger(__name__)
 
 WATCH_EVERY_S = 1.0
-"""How often an open tab looks for new runs and annotations."""
+"""How often an open tab looks for new runs and annotations without an event hub."""
+PUSHED_WITHIN_S = 0.2
+"""How soon an open tab shows a change the event hub announced."""
 
 
 class Gui:
@@ -53,7 +56,8 @@ class Gui:
 
     def __init__(self, target: viser.ViserServer | viser.ClientHandle, scene: SceneView,
                  registry: Registry, store: AnnotationStore, jobs=None,
-                 start_export: ExportStarter | None = None, api_url: str = ""):
+                 start_export: ExportStarter | None = None, api_url: str = "",
+                 events: EventHub | None = None):
         self.ctx = Context(target, scene, registry, store, jobs, start_export, api_url)
         self.scene = scene
         self.registry = registry
@@ -86,8 +90,13 @@ class Gui:
         if registry.run_ids():
             self.select_run(run_ids[0])
         self._run_ids = tuple(registry.run_ids())
+        self._changed = {"annotations": threading.Event(), "runs": threading.Event()}
+        self._unsubscribe = None
+        if events is not None:
+            self._unsubscribe = events.subscribe(self._event)
         if hasattr(target, "client_id"):
-            threading.Thread(target=self._watch, name="gpdmgraph-watch", daemon=True).start()
+            threading.Thread(target=self._watch, args=(events is not None,),
+                             name="gpdmgraph-watch", daemon=True).start()
 
     def select_run(self, run_id: str) -> None:
         if run_id not in self.registry.run_ids():
@@ -142,16 +151,32 @@ class Gui:
         for handler in self._frame_handlers:
             handler(run, t)
 
-    def _watch(self) -> None:
+    def _event(self, event) -> None:
+        """An event of the app's hub (:mod:`app.events`), on the publisher's thread: only
+        flag it; the watcher redraws."""
+        if event.topic in self._changed:
+            self._changed[event.topic].set()
+
+    def _watch(self, pushed: bool) -> None:
         """Keep the open tab current: new or removed runs in the run list, annotations made
-        elsewhere on the timeline (polled: a listing of the data folder and one SQLite query,
-        about a millisecond, every :data:`WATCH_EVERY_S`)."""
-        while not self.ctx.stop.wait(WATCH_EVERY_S):
+        elsewhere on the timeline. With the app's event hub, within
+        :data:`PUSHED_WITHIN_S` of an event; without one (a script's server), polled every
+        :data:`WATCH_EVERY_S` (a listing of the data folder and one SQLite query)."""
+        while not self.ctx.stop.wait(PUSHED_WITHIN_S if pushed else WATCH_EVERY_S):
             try:
-                self.refresh_runs()
-                self.notes.refresh_if_changed()
-            except Exception:  # a failed poll is logged and retried at the next one
+                if not pushed or self._take("runs"):
+                    self.refresh_runs()
+                if not pushed or self._take("annotations"):
+                    self.notes.refresh_if_changed()
+            except Exception:  # a failed refresh is logged and retried at the next one
                 log.exception("refreshing the runs and annotations failed")
+
+    def _take(self, topic: str) -> bool:
+        flag = self._changed[topic]
+        if flag.is_set():
+            flag.clear()
+            return True
+        return False
 
     def refresh_runs(self) -> bool:
         """Offer the runs now in the data folder; returns whether the list changed."""
@@ -170,6 +195,8 @@ class Gui:
 
     def close(self) -> None:
         self.ctx.stop.set()
+        if self._unsubscribe is not None:
+            self._unsubscribe()
         self.filter.close()
 
 

@@ -412,8 +412,9 @@ class SceneView:
                 particles = scene.add_point_cloud(
                     f"/compare/{i}/particles", np.zeros((p, 3), np.float32),
                     colors=np.zeros((p, 3), np.uint8), point_size=0.022, point_shape="circle")
+                # see-through, so the selected run's body shows where the two differ
                 body = scene.add_mesh_simple(f"/compare/{i}/body", zero, faces, color=rgb,
-                                             opacity=0.85)
+                                             opacity=0.5)
                 self._compare_nodes.append({"static": static, "body": body,
                                             "particles": particles, "islands": islands})
             compared = list(self.compared)

@@ -206,7 +206,7 @@ class AppServer:
             return
         scene = SceneView(client, self.registry)
         gui = Gui(client, scene, self.registry, self.store, jobs=self.jobs,
-                  start_export=self.start_overlay_export, api_url=self.url)
+                  start_export=self.start_overlay_export, api_url=self.url, events=self.events)
         with self._sessions_lock:
             self.sessions[client.client_id] = Session(client, scene, gui)
 

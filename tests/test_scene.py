@@ -370,13 +370,19 @@ def test_coach_saves_an_offline_recording(scene: SceneView, tmp_path: Path) -> N
 
 def test_annotations_and_runs_made_elsewhere_reach_an_open_tab(scene: SceneView,
                                                                 tmp_path: Path) -> None:
+    from app.events import EventHub
+
     store = AnnotationStore(tmp_path / "a.sqlite")
-    gui = Gui(scene.target, scene, scene.registry, store)
+    hub = EventHub()
+    store.subscribe(lambda action, item: hub.publish("annotations", action, item))
+    gui = Gui(scene.target, scene, scene.registry, store, events=hub)
     try:
         gui.select_run(RUN_ID)
         assert gui.notes.refresh_if_changed() is False
+        assert not gui._take("annotations")
         store.add({"run": RUN_ID, "frame": 4, "label": "heel strike", "note": ""})
         store.add({"run": RUN_ID, "frame": 10, "frame_end": 15, "label": "turn", "note": ""})
+        assert gui._take("annotations") and not gui._take("annotations")   # pushed, once
         assert gui.notes.refresh_if_changed() is True
         assert gui.playback.marks == ((4, "heel strike"), (10, "turn ▸"), (15, "◂"))
         sent = [(m.value, m.label) for m in gui.playback.slider._marks]
