@@ -243,6 +243,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeats < 1 or args.max_iter < 1 or args.seeds < 1:
         parser.error("--repeats, --max-iter and --seeds must be at least 1")
+    try:
+        import GPy  # noqa: F401
+    except ImportError:
+        parser.exit(2, "bench_gpdm.py compares against GPy, which is not installed: "
+                       "pip install -e '.[bench]'\n")
 
     print(versions())
     spec, seqs = walking_poses(("07_01", "07_02"))
