@@ -15,8 +15,8 @@ form an objective needs. G need not be symmetric: K is, so only ``(G + G^T) / 2`
 objective passes ``2 tril(G) - diag(G)`` for its symmetric dL/dK, the one triangle LAPACK gives.
 The white term belongs to the training covariance only (``X2 is None``); cross-covariances with
 test points have none. ``*_parts`` build a training covariance together with the pieces its
-gradient reuses (X X^T, the exponential), so nothing is computed twice; ``buffers`` lets a loop
-of same-sized evaluations reuse its N x N arrays instead of allocating them every call.
+gradient reuses (the exponential, the row norms), so nothing is computed twice; ``buffers``
+lets a loop of same-sized evaluations reuse its N x N arrays instead of allocating them.
 """
 
 from __future__ import annotations

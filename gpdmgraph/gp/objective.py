@@ -18,7 +18,8 @@ K^-1 formed from that factor (``gp.linalg``; the log-determinant's gradient need
 it, so the solve K^-1 Y is one symmetric product with it rather than two triangular solves).
 Symmetric matrices are computed and kept as one triangle: ``dL/dK`` reaches the kernels as
 ``2 triu(G) - diag(G)``, whose sum against the symmetric K is G's, and the kernels reuse the
-distances and exponentials they built K from. No (N x N x d) temporaries.
+exponential part they built K from. No (N x N x d) temporaries. With one ``buffers`` passed to
+every call (as the fit does) the N x N work arrays are allocated once per fit.
 """
 
 from __future__ import annotations
