@@ -243,3 +243,18 @@ def test_the_filter_owns_its_observer_thread_and_blas_limits_and_closing_ends_th
     assert len(pf.records) == 1
     blas_after = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
     assert blas_after == blas_before                     # the stage limits are undone
+
+
+def test_the_compiled_kernels_are_ready_after_init_and_no_frame_compiles_more(capture):
+    # init loads (or compiles) the likelihood and kinematics kernels; the frames then reuse the
+    # one specialisation each (a new dtype or memory layout would compile inside a timed frame)
+    from gpdmgraph.motion.fk_kernel import planned_positions
+    from gpdmgraph.vision.cone_costs import cone_costs
+
+    pf = replay_filter(capture)
+    pf.init()
+    ready = (len(cone_costs.signatures), len(planned_positions.signatures))
+    assert ready[0] >= 1 and ready[1] >= 1
+    for _ in range(3):
+        pf.step()
+    assert (len(cone_costs.signatures), len(planned_positions.signatures)) == ready
