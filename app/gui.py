@@ -89,6 +89,7 @@ class Gui:
         scene.on_frame(self._frame_changed)
         if registry.run_ids():
             self.select_run(run_ids[0])
+        self.link.start()
         self._run_ids = tuple(registry.run_ids())
         self._changed = {"annotations": threading.Event(), "runs": threading.Event()}
         self._unsubscribe = None

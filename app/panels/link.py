@@ -146,16 +146,28 @@ class LinkPanel:
         self.box.on_update(lambda _: self._edited())
         self.opened: LinkState | None = None
         """The state the page's link asked for, once it arrived."""
+        self._started = False
+        self._early: str | None = None    # the page's link, if it came before start()
         if hasattr(ctx.target, "client_id"):
             run_javascript(ctx.target, _CLIENT_JS % {
                 "token": json.dumps(self._token), "tabs": json.dumps(list(TABS)),
                 "keys": json.dumps(list(STATE_KEYS))})
             threading.Thread(target=self._writer, name="gpdmgraph-link", daemon=True).start()
 
+    def start(self) -> None:
+        """Apply links from now on (the tab's panels are built); one that came earlier is
+        applied now."""
+        self._started = True
+        if self._early is not None:
+            self._edited()
+
     def _edited(self) -> None:
         value = str(self.box.value)
         if value == self._shown or value == self._token:
             return    # our own write coming back
+        if not self._started:
+            self._early = value
+            return
         state = parse_link(value, self.run_ids(), self.views)
         if self._base is None:
             self._base = value.split("?")[0] if "://" in value else ""
