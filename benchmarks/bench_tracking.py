@@ -5,7 +5,7 @@ Trains the walking graph, renders the first test frames and tracks them with the
 filter's worker thread while the current one is tracked, so the likelihood stage includes any
 wait for it. Each run is a fresh filter with the same seed; the particle counts take turns
 (run 1 at every count, then run 2, ...), so a slow spell of a shared machine spreads over all of
-them, and one untimed warm-up run at each count goes first.
+them, and 10 untimed frames at each count go first (caches, the compiled kernels loaded).
 
 Per particle count it prints the frames/s of the 5 runs (median, and min-max), then the median
 over runs of: wall ms per frame, the process's CPU ms per frame (both threads), each stage's
