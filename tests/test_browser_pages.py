@@ -196,3 +196,19 @@ def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data
     assert "download video" in row.inner_text()
     context.close()
     (data_dir / "demo/copy.run.npz").unlink()
+
+
+def test_the_scene_links_its_downloads_to_the_rest_port(server, browser, demo_data) -> None:
+    """The overlay export started in the 3D scene (viser's port) links to the REST port."""
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    page.goto(f"{server.scene_url}?run={demo_data.run_id}&tab=Coach")
+    page.get_by_text("Make overlay MP4").first.wait_for(timeout=60_000)
+    page.get_by_text("Make overlay MP4").first.dispatch_event("click")
+    link = page.get_by_role("link", name="download the overlay MP4")
+    link.wait_for(timeout=60_000)
+    href = link.get_attribute("href")
+    assert urlsplit(href).netloc == urlsplit(server.url).netloc, href
+    page.goto(server.url + "static/style.css")  # the REST origin, so the frame can be read
+    played = page.evaluate(PLAY_JS, href)
+    assert "error" not in played and played["advanced"] > 0.3 and played["std"] > 10, played
+    page.close()
