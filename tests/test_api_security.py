@@ -295,3 +295,25 @@ def test_an_absolute_path_in_a_run_header_serves_nothing_outside(client, data, t
     assert run["bundle"] is None
     assert client.get("/api/runs/runs--absolute/video/0").status_code == 404
     assert client.get(f"/api/runs/{RUN_ID}/video/0").status_code == 200
+
+
+def test_a_bundle_interrupted_while_rendering_is_not_listed(client, data):
+    """A bundle appears whole or not at all: a render that dies midway (a new bundle, or one
+    rendered again over an old copy) leaves a folder that is neither listed nor opened."""
+    from gpdmgraph import datasets
+    from gpdmgraph.errors import BundleError
+    from gpdmgraph.track.capture import render_motion
+    from gpdmgraph.vision.bundle import CaptureBundle
+
+    def crash(done: int) -> None:
+        if done == 3:
+            raise KeyboardInterrupt
+
+    motion = datasets.load("07_05", fps=60).select(1, 6)
+    shutil.copytree(data / BUNDLE_ID, data / "bundles/again")
+    for name in ("bundles/new", "bundles/again"):
+        with pytest.raises(KeyboardInterrupt):
+            render_motion(motion, data / name, seed=0, progress=crash)
+        with pytest.raises(BundleError, match="has no (video.mp4|camera.json)"):
+            CaptureBundle.open(data / name)
+    assert [b["id"] for b in client.get("/api/bundles").json()] == [BUNDLE_ID]

@@ -205,6 +205,10 @@ def render_capture(landmarks: np.ndarray, camera: Camera, out_dir: str | Path, s
     frames = np.arange(1, n + 1) if frames is None else np.asarray(frames, dtype=np.int64)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # A bundle appears whole or not at all: camera.json (which makes a folder a bundle for
+    # CaptureBundle.open and the app's listing) goes first when re-rendering and is written
+    # last, so a crash midway leaves a folder that is not a bundle, never a mixed one.
+    (out / "camera.json").unlink(missing_ok=True)
     rng = np.random.default_rng(seed)
     scene_rng, empty_rng, frame_rng = rng.spawn(3)
     background = render_background(camera, scene_rng, settings)
@@ -235,7 +239,6 @@ def render_capture(landmarks: np.ndarray, camera: Camera, out_dir: str | Path, s
     empty_u8 = np.clip(empty, 0, 255).round().astype(np.uint8)
     with atomic_path(out / "background.png") as tmp:
         _check(cv2.imwrite(str(tmp), empty_u8), out / "background.png")
-    camera.save(out / "camera.json")
     truth = {"markers": landmarks[:, :15], "landmarks": landmarks, "root": root,
              "frames": frames, **(extra_truth or {})}
     write_npz(out / "truth.npz", truth, compressed=True)
@@ -243,6 +246,7 @@ def render_capture(landmarks: np.ndarray, camera: Camera, out_dir: str | Path, s
             "fps": camera.fps, "seed": int(seed), "renderer": asdict(settings),
             "body_scale": scale}
     write_text(out / "meta.json", json.dumps(meta, indent=2) + "\n")
+    camera.save(out / "camera.json")  # last: now the folder is a bundle
     return out
 
 
