@@ -39,6 +39,8 @@ class DataIndex:
         self._checked = -float("inf")
         self.generation = 0
         """Incremented whenever the set of files changed (for caches built on the index)."""
+        self._memo: dict[tuple[str, str | None], list[Path]] = {}
+        self._memo_generation = -1
 
     def confined(self, path: Path) -> bool:
         """``path`` (resolved) is inside one of the roots."""
@@ -113,11 +115,17 @@ class DataIndex:
             del self._folders[known]
 
     def files(self, suffix: str = "", name: str | None = None) -> list[Path]:
-        """Indexed files ending with ``suffix`` (or named ``name``), sorted."""
+        """Indexed files ending with ``suffix`` (or named ``name``), sorted; kept until the
+        index changes, so a lookup costs nothing however many other files there are."""
         with self._lock:
-            return sorted(folder / f for folder, entry in self._folders.items()
-                          for f in entry.files
-                          if (name is None and f.endswith(suffix)) or f == name)
+            key = (suffix, name)
+            if self._memo_generation != self.generation:
+                self._memo, self._memo_generation = {}, self.generation
+            if key not in self._memo:
+                self._memo[key] = sorted(folder / f for folder, entry in self._folders.items()
+                                         for f in entry.files
+                                         if (name is None and f.endswith(suffix)) or f == name)
+            return list(self._memo[key])
 
     def has(self, path: Path) -> bool:
         """``path`` is an indexed file."""

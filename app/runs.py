@@ -248,6 +248,8 @@ class Registry:
         """Folders besides the data folder whose files may be served: those of the runs given
         on the command line (their bundles usually sit beside them)."""
         self.index = DataIndex(self.data_dir)
+        self._run_ids: tuple[int, dict[str, Path]] = (-1, {})
+        """(index generation, run id -> file) of the last listing: rebuilt when files change."""
         self._runs: dict[str, RunData] = {}
         self._videos: dict[Path, VideoFrames] = {}
         self._lock = threading.RLock()
@@ -258,12 +260,15 @@ class Registry:
         every half second, so frame requests cost no file-system walk."""
         if refresh:
             self.index.refresh(force=force)
+        if self._run_ids[0] == self.index.generation:
+            return self._run_ids[1]
         files = self.index.files(RUN_SUFFIX) + self.extra_runs
         out: dict[str, Path] = {}
         for path in files:
             if path.name.startswith("."):
                 continue
             out.setdefault(self.id_of(path), path)
+        self._run_ids = (self.index.generation, out)
         return out
 
     def id_of(self, path: Path) -> str:

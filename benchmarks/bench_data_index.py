@@ -71,11 +71,23 @@ def rescanning(registry: Registry) -> None:
     registry.run_files = run_files  # type: ignore[method-assign]
 
 
+def lookup_us(registry: Registry, repeats: int = 5, n: int = 200) -> float:
+    """Microseconds per ``registry.run(RUN_ID)`` of a loaded run (the per-request lookup)."""
+    registry.run(RUN_ID)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(n):
+            registry.run(RUN_ID)
+        best = min(best, (time.perf_counter() - start) / n * 1e6)
+    return best
+
+
 class Served:
     """The app over one data folder, on a free port, in a thread."""
 
     def __init__(self, data: Path, rescan: bool = False):
-        registry = Registry(data)
+        self.registry = registry = Registry(data)
         if rescan:
             rescanning(registry)
         store = AnnotationStore(data / "annotations.sqlite")
@@ -128,6 +140,7 @@ def main() -> None:
         if args.rescan:
             cases["rescan, empty folder"] = Served(empty, rescan=True)
             cases["rescan, 2000 unrelated files"] = Served(full, rescan=True)
+        lookups = {name: lookup_us(served.registry) for name, served in cases.items()}
         rates: dict[str, list[float]] = {name: [] for name in cases}
         try:
             for served in cases.values():
@@ -143,6 +156,9 @@ def main() -> None:
     for name, values in rates.items():
         print(f"  {name:30s} {statistics.median(values):7.0f}  "
               f"({min(values):.0f}-{max(values):.0f})")
+    print("run lookup (Registry.run, in-process, min of 5 x 200):")
+    for name, value in lookups.items():
+        print(f"  {name:30s} {value:9.1f} us")
     ratio = statistics.median(rates["index, empty folder"]) / statistics.median(
         rates["index, 2000 unrelated files"])
     print(f"empty / 2000 files = {ratio:.2f}x (target <= 1.5x)")

@@ -193,6 +193,14 @@ def test_non_finite_json_numbers_are_a_422(client, raw):
     assert patched.status_code == 422
 
 
+@pytest.mark.parametrize("topics", ["weather", "runs,\x00", "r" * 5000, "%ED%A0%80"])
+def test_hostile_event_topics_are_a_4xx(client, topics):
+    query = topics if "%" in topics else None
+    response = (client.get(f"/api/events?topics={query}") if query else
+                client.get("/api/events", params={"topics": topics}))
+    assert 400 <= response.status_code < 500
+
+
 # ---- one bad file breaks no one ---------------------------------------------------------------
 
 def _bad_run(data: Path, name: str, header: dict | None = None, **arrays) -> None:

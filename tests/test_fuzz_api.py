@@ -21,6 +21,9 @@ from app.api import create_app
 EXAMPLES = int(os.environ.get("GPDMGRAPH_FUZZ_EXAMPLES_API", 20))
 """Examples per operation (raise it for a deeper search; the suite keeps it small)."""
 HEADERS = {"host": "127.0.0.1:8000"}
+STREAMS = ("GET /api/events",)
+"""Endless server-sent event streams: a valid request never ends, so they are not fuzzed here
+(their refused inputs are tested in test_api_security.py)."""
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +56,8 @@ def test_no_request_answers_5xx(api):
     failures, tried = [], 0
     for result in schema.get_all_operations():
         operation = result.ok()
+        if operation.label in STREAMS:
+            continue
         for mode in GenerationMode:
 
             @settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
