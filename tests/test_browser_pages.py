@@ -147,9 +147,10 @@ def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
     broken.write_bytes(b"not a model")
     try:
         page = browser.new_page()
-        page.goto(server.url + "jobs?kind=track")
-        page.locator("#field-bundle").fill("demo/walking-test")
-        page.locator("#field-model").fill("models/broken.gpdmgraph.npz")
+        # a link fills the form in (a finished training job links "track with it" so)
+        page.goto(server.url + "jobs?kind=track&bundle=demo/walking-test"
+                               "&model=models/broken.gpdmgraph.npz")
+        assert page.locator("#field-model").input_value() == "models/broken.gpdmgraph.npz"
         page.get_by_role("button", name="Start: Track a capture").click()
         failed = page.locator("#jobs tr[data-state=failed] td.result")
         failed.wait_for(timeout=60_000)
