@@ -49,6 +49,19 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+JOB_TIMEOUT_MS = 180_000
+"""A job's first tracking compiles the likelihood kernels: minutes on a loaded machine."""
+
+
+def _wait_for_job(locator, server) -> None:
+    """Wait until ``locator`` (what a finished job shows) appears; say where the jobs are if not."""
+    try:
+        locator.wait_for(timeout=JOB_TIMEOUT_MS)
+    except Exception:
+        jobs = [(j.kind, j.state, j.message, j.error) for j in server.jobs.list()]
+        raise AssertionError(f"the job did not show as finished; jobs: {jobs}") from None
+
+
 @pytest.fixture(scope="module")
 def data_dir(demo_data, tmp_path_factory) -> Path:
     """A copy of the demo's data folder (these tests add runs and exports to it)."""
@@ -84,7 +97,7 @@ def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data,
     row = page.locator("#runs tr", has_text=demo_data.run_id)
     row.get_by_role("button", name="overlay MP4").click()
     link = row.get_by_role("link", name="download overlay MP4")
-    link.wait_for(timeout=60_000)
+    _wait_for_job(link, server)
     href = link.evaluate("a => a.href")
     rest = urlsplit(server.url)
     assert urlsplit(href).netloc == rest.netloc, f"{href} is not on the REST port"
@@ -128,7 +141,7 @@ def test_a_job_form_refuses_a_bad_value_then_links_the_finished_run(server, brow
     page.locator("#field-seed").fill("3")
     page.get_by_role("button", name="Start: Track a capture").click()
     link = page.locator("#jobs a.run")
-    link.wait_for(timeout=60_000)
+    _wait_for_job(link, server)
     run_id = "runs--walking-test-graph-seed3"
     assert link.inner_text() == f"run {run_id}"
     assert page.locator("#field-particles-error").inner_text() == ""
@@ -153,7 +166,7 @@ def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
         assert page.locator("#field-model").input_value() == "models/broken.gpdmgraph.npz"
         page.get_by_role("button", name="Start: Track a capture").click()
         failed = page.locator("#jobs tr[data-state=failed] td.result")
-        failed.wait_for(timeout=60_000)
+        _wait_for_job(failed, server)
         text = failed.inner_text()
         assert "broken.gpdmgraph.npz" in text and "\n" not in text and "Traceback" not in text
         page.close()
@@ -193,7 +206,7 @@ def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data
     started = server.jobs.start("overlay", {"run": demo_data.run_id})
     row = jobs.locator(f"#job-{started.id}")
     row.wait_for(timeout=10_000)
-    jobs.locator(f"#job-{started.id}[data-state=done]").wait_for(timeout=60_000)
+    _wait_for_job(jobs.locator(f"#job-{started.id}[data-state=done]"), server)
     assert "download video" in row.inner_text()
     context.close()
     (data_dir / "demo/copy.run.npz").unlink()
@@ -206,7 +219,7 @@ def test_the_scene_links_its_downloads_to_the_rest_port(server, browser, demo_da
     page.get_by_text("Make overlay MP4").first.wait_for(timeout=60_000)
     page.get_by_text("Make overlay MP4").first.dispatch_event("click")
     link = page.get_by_role("link", name="download the overlay MP4")
-    link.wait_for(timeout=60_000)
+    _wait_for_job(link, server)
     href = link.get_attribute("href")
     assert urlsplit(href).netloc == urlsplit(server.url).netloc, href
     page.goto(server.url + "static/style.css")  # the REST origin, so the frame can be read
