@@ -73,6 +73,12 @@ def _dismiss_software_webgl_toast(page) -> None:
         pass
 
 
+def _hide_notifications(page) -> None:
+    """Hide viser's notices (its "Software WebGL rendering detected" comes back after every
+    page load under SwiftShader) for the README's screenshots."""
+    page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+
+
 def _until(condition, timeout_s: float = 25.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while not condition() and time.monotonic() < deadline:
@@ -220,6 +226,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             _wait_text(page, f"space {k},")
             page.mouse.move(200, 950)
             time.sleep(1.0)
+            _hide_notifications(page)
             page.screenshot(path=str(shots / "screenshot_latent.png"))
 
             _checkbox(page, "Ground truth").dispatch_event("click")
@@ -244,6 +251,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             page.get_by_role("button", name="body", exact=True).click()
             page.mouse.move(200, 950)
             time.sleep(1.2)
+            _hide_notifications(page)
             page.screenshot(path=str(shots / "screenshot_stepthrough.png"))
 
             # a shared link: another run compared, a frame, the Coach tab
@@ -278,6 +286,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             assert _color_pixels(diff, COMPARE_RGB[0]) > 40, "the difference plot is empty"
             page.mouse.move(200, 950)
             time.sleep(1.0)
+            _hide_notifications(page)
             page.screenshot(path=str(shots / "screenshot_compare.png"))
 
             # a reload comes back to the same run, frame, tab and compared run
@@ -298,6 +307,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             canvas = _element_image(page.locator("canvas").first)
             assert canvas.std() > 20.0, "no video behind the bodies"
             assert _color_pixels(canvas, TRACKED_RGB, tol=60) > 50, "no tracked body"
+            _hide_notifications(page)
             page.screenshot(path=str(shots / "screenshot_coach.png"))
             page.get_by_text("Leave full window").first.dispatch_event("click")
             assert _until(lambda: not scene.full_window)

@@ -173,10 +173,10 @@ class FilterPanel:
         stage did, the particles per space, the weight histogram and the live ESS."""
         state = info["state"]
         self.live_status.content = (
-            f"**live frame {info['frame']}, stage {info['stage']}** ({info['ms']:.1f} ms)\n\n"
-            + "\n".join(f"- {line}" for line in info["explain"].lines)
-            + f"\n\n**started from** {info['start']}  \n"
-            f"**speed scale** {info['speed']:.2f} ± {info['speed_spread']:.2f}")
+            f"**live frame {info['frame']}, stage {info['stage']}** ({info['ms']:.1f} ms)  \n"
+            f"**started from** {info['start']}  \n"
+            f"**speed scale** {info['speed']:.2f} ± {info['speed_spread']:.2f}\n\n"
+            + "\n".join(f"- {line}" for line in info["explain"].lines))
         counts = np.bincount(np.asarray(state.space, dtype=np.intp), minlength=run.n_spaces)
         top = float(np.max(state.weights))
         p = len(state.weights)
