@@ -54,12 +54,15 @@ JOB_TIMEOUT_MS = 180_000
 
 
 def _wait_for_job(locator, server) -> None:
-    """Wait until ``locator`` (what a finished job shows) appears; say where the jobs are if not."""
+    """Wait until ``locator`` (what a finished job shows) appears; say where the jobs are and
+    what the page says if not."""
     try:
         locator.wait_for(timeout=JOB_TIMEOUT_MS)
     except Exception:
         jobs = [(j.kind, j.state, j.message, j.error) for j in server.jobs.list()]
-        raise AssertionError(f"the job did not show as finished; jobs: {jobs}") from None
+        said = locator.page.locator("p.error").all_inner_texts()
+        raise AssertionError(f"the job did not show as finished; jobs: {jobs}; the page "
+                             f"says {said}") from None
 
 
 @pytest.fixture(scope="module")
@@ -118,8 +121,10 @@ def test_the_overlay_export_plays_in_the_browser(server, browser, demo_data,
 def test_a_job_form_refuses_a_bad_value_then_links_the_finished_run(server, browser,
                                                                     demo_data) -> None:
     page = browser.new_page(viewport={"width": 1200, "height": 900})
-    page.goto(server.url + "jobs")
+    page.goto(server.url + "jobs?kind=render")
+    page.locator("#start[data-kind=render]").wait_for()
     page.get_by_role("tab", name="Track a capture").click()
+    page.locator("#start[data-kind=track]").wait_for()
     particles = page.locator("#field-particles")
     assert particles.input_value() == "1000" and particles.get_attribute("min") == "10"
     assert page.locator("#field-method option").all_inner_texts() == [
@@ -128,6 +133,8 @@ def test_a_job_form_refuses_a_bad_value_then_links_the_finished_run(server, brow
         "options => options.map(o => o.value)")
     assert "demo/walking-test" in bundles
     page.locator("#field-bundle").fill("demo/walking-test")
+    page.get_by_role("tab", name="Track a capture").click()  # again: what is typed stays
+    assert page.locator("#field-bundle").input_value() == "demo/walking-test"
     page.locator("#field-model").fill("demo/walking.gpdmgraph.npz")
     particles.fill("5")
     page.get_by_role("button", name="Start: Track a capture").click()
