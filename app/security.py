@@ -11,8 +11,8 @@
 * **Malformed request targets** (NUL bytes, invalid UTF-8 or lone surrogates, over-long paths
   or queries) are refused with 400/414 before any route sees them.
 
-Used as ASGI middleware for FastAPI (:class:`SiteGuard`) and as a handshake filter for viser's
-websocket server (:func:`viser_request_filter`).
+Used as ASGI middleware for FastAPI (:class:`SiteGuard`) and, through :func:`refusal`, by the
+app server on every websocket that connects to viser's 3D scene.
 """
 
 from __future__ import annotations
@@ -161,21 +161,6 @@ class SiteGuard:
 
 def _headers(raw: Iterable[tuple[bytes, bytes]]) -> dict[str, str]:
     return {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in raw}
-
-
-def viser_request_filter(policy: SitePolicy, inner: Callable | None) -> Callable:
-    """A ``process_request`` for viser's websockets server: every request to the scene port
-    gets the Host check, and a websocket upgrade the Origin check; then viser's own."""
-
-    def process_request(connection: Any, request: Any) -> Any:
-        headers = {k.lower(): v for k, v in request.headers.raw_items()}
-        upgrade = headers.get("upgrade", "").lower() == "websocket"
-        problem = refusal(policy, "WEBSOCKET" if upgrade else "GET", headers)
-        if problem is not None:
-            return connection.respond(problem[0], problem[1] + "\n")
-        return inner(connection, request) if inner is not None else None
-
-    return process_request
 
 
 def json_safe(value: Any) -> Any:

@@ -28,7 +28,7 @@ from app.job_kinds import job_kinds
 from app.jobs import JobManager
 from app.runs import Registry
 from app.scene import SceneView
-from app.security import SitePolicy, refusal, viser_request_filter
+from app.security import SitePolicy, refusal
 from app.store import AnnotationStore
 from gpdmgraph.errors import InputError
 
@@ -44,32 +44,6 @@ class Session:
     gui: Gui
 
 DEFAULT_HOST = "127.0.0.1"
-_VISER_START = threading.Lock()
-
-
-def guarded_viser(policy: SitePolicy, **kwargs) -> viser.ViserServer:
-    """A ViserServer whose websocket server refuses other sites' handshakes.
-
-    viser has no hook for the handshake, but it opens its server with
-    ``websockets.asyncio.server.serve(..., process_request=...)`` while the constructor waits;
-    for that moment the call gets :func:`app.security.viser_request_filter` wrapped around
-    viser's own ``process_request`` (its static-file server). If a viser version opens its
-    server otherwise, :meth:`AppServer._own_page` still closes foreign tabs on connect."""
-    import websockets.asyncio.server as ws_server
-
-    original = ws_server.serve
-
-    def serve(*args, **options):
-        options["process_request"] = viser_request_filter(policy,
-                                                          options.get("process_request"))
-        return original(*args, **options)
-
-    with _VISER_START:
-        ws_server.serve = serve
-        try:
-            return viser.ViserServer(**kwargs)
-        finally:
-            ws_server.serve = original
 RESOLVE_TIMEOUT_S = 3.0
 
 
@@ -175,12 +149,13 @@ class AppServer:
         wanted = self.viser_port or self.port + 1
         check_address(self.host, (self.port, wanted))
         policy = SitePolicy(bound_host=self.host, ports=(self.port, wanted))
-        self.viser = guarded_viser(policy, host=self.host, port=wanted, verbose=False)
+        self.viser = viser.ViserServer(host=self.host, port=wanted, verbose=False)
         self.viser_port = self.viser.get_port()
         if self.viser_port != wanted:
             self.viser.stop()
             raise InputError(f"--port: port {wanted} of the 3D scene was taken while starting")
         self.viser.scene.set_up_direction("+y")
+        self.viser._websock_server.on_client_connect(self._screen)  # see _screen
         self.viser.on_client_connect(self._connect)
         self.viser.on_client_disconnect(self._disconnect)
         state = AppState(self.data_dir, self.registry, self.store, self.jobs,
@@ -210,23 +185,34 @@ class AppServer:
         with self._sessions_lock:
             self.sessions[client.client_id] = Session(client, scene, gui)
 
-    def _own_page(self, client: viser.ClientHandle) -> bool:
-        """Second line of the websocket Origin check (the first refuses the handshake, see
-        :func:`guarded_viser`): a tab from another site gets no session and is closed."""
+    def _connection(self, client_id: int):
+        """viser's websocket connection of a client (private in viser 1.1.1), or None."""
         server = getattr(self.viser, "_websock_server", None)
-        connection = getattr(server, "_live_connections", {}).get(client.client_id)
+        return getattr(server, "_live_connections", {}).get(client_id)
+
+    def _foreign(self, connection) -> str | None:
+        """Why a scene websocket comes from another site (its Origin or Host), or None."""
         request = getattr(connection, "request", None)
         if request is None:
-            return True
+            return None
         headers = {k.lower(): v for k, v in request.headers.raw_items()}
         policy = SitePolicy(bound_host=self.host, ports=(self.port, self.viser_port or 0))
-        if refusal(policy, "WEBSOCKET", headers) is None:
-            return True
-        log.warning("closed a 3D-scene connection from another site (%s)",
-                    headers.get("origin"))
-        connection.loop.call_soon_threadsafe(
-            lambda: connection.loop.create_task(connection.close(1008, "another site")))
-        return False
+        problem = refusal(policy, "WEBSOCKET", headers)
+        return None if problem is None else problem[1]
+
+    async def _screen(self, client_connection) -> None:
+        """The scene websocket's Host and Origin check. viser (1.1.1) has no handshake hook;
+        its websocket server's connect callbacks run right after the handshake, before it
+        sends the client anything, so a tab from another site is closed there (1008)."""
+        connection = self._connection(client_connection.client_id)
+        why = self._foreign(connection)
+        if why is not None:
+            log.warning("closed a 3D-scene connection: %s", why)
+            await connection.close(1008, "another site")
+
+    def _own_page(self, client: viser.ClientHandle) -> bool:
+        """A tab that still connected from another site gets no session (no GUI, no run)."""
+        return self._foreign(self._connection(client.client_id)) is None
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._sessions_lock:
