@@ -21,17 +21,12 @@ from pathlib import Path
 
 import numpy as np
 import viser
+from small_runs import app_runs
 
-from app import pipeline
 from app.gui import Gui
 from app.runs import Registry
 from app.scene import SceneView
 from app.store import AnnotationStore
-from gpdmgraph import datasets
-from gpdmgraph.graph import learn_graph
-from gpdmgraph.graph.io import save_model
-from gpdmgraph.graph.segment import SegmentSettings
-from gpdmgraph.motion.features import FeatureSpec
 
 
 def main() -> None:
@@ -40,17 +35,10 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp)
-        pipeline.render(data, "07_05", "bundles/b", frames="1:60")
-        motion = datasets.load("07_01", fps=60)
-        spec = FeatureSpec.fit([motion])
-        graph = learn_graph(spec, [spec.encode(motion)], SegmentSettings(max_iter=20, n_rounds=1))
-        (data / "models").mkdir()
-        save_model(graph, data / "models/m.gpdmgraph.npz")
-        pipeline.track(data, "bundles/b", "models/m.gpdmgraph.npz", "runs/r.run.npz", "graph",
-                       particles=1000)
+        runs = {"runs/r.run.npz": "graph"}
         if not args.single:
-            pipeline.track(data, "bundles/b", "models/m.gpdmgraph.npz", "runs/s.run.npz",
-                           "switching", particles=1000)
+            runs["runs/s.run.npz"] = "switching"
+        app_runs(data, 1000, runs)
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         registry = Registry(data)
         view = SceneView(server, registry)

@@ -17,18 +17,17 @@ are measured in alternation, ``--rounds`` times, and the median rate of each is 
 from __future__ import annotations
 
 import argparse
-import io
 import shutil
 import socket
 import statistics
 import tempfile
 import threading
 import time
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import httpx2 as httpx
 import uvicorn
+from small_runs import cli_run
 
 from app.api import create_app
 from app.guard import OutputGuard
@@ -38,20 +37,13 @@ from app.routers.deps import AppState
 from app.runs import RUN_SUFFIX, Registry
 from app.security import SitePolicy
 from app.store import AnnotationStore
-from gpdmgraph.cli import main as cli
 
 RUN_ID = "runs--r"
 
 
 def make_run(data: Path) -> None:
-    quiet = io.StringIO()
-    with redirect_stdout(quiet), redirect_stderr(quiet):
-        assert cli(["render", "07_05", "--frames", "1:30", "--out", str(data / "bundles/b")]) == 0
-        assert cli(["train", "07_01", "--frames", "1:60", "--method", "gpdm", "--iterations",
-                    "5", "--out", str(data / "models/m.gpdmgraph.npz")]) == 0
-        assert cli(["track", str(data / "bundles/b"), "--model",
-                    str(data / "models/m.gpdmgraph.npz"), "--method", "gpdm", "--particles",
-                    "200", "--out", str(data / "runs/r")]) == 0
+    cli_run(data / "bundles/b", data / "models/m.gpdmgraph.npz", data / "runs/r", "1:30", "1:60",
+            5, 200)
 
 
 def add_unrelated(data: Path, n: int = 2000, folders: int = 40) -> None:

@@ -15,7 +15,6 @@ Starts ``gpdmgraph serve RUN --data DIR`` as a real process over a tiny run, and
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import signal
 import socket
@@ -24,24 +23,16 @@ import sys
 import tempfile
 import threading
 import time
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import httpx2 as httpx
-
-from gpdmgraph.cli import main as cli
+from small_runs import cli_run
 
 RUN_ID = "r"
 
 
 def make_run(data: Path) -> Path:
-    quiet = io.StringIO()
-    with redirect_stdout(quiet), redirect_stderr(quiet):
-        assert cli(["render", "07_05", "--frames", "1:12", "--out", str(data / "b")]) == 0
-        assert cli(["train", "07_01", "--frames", "1:40", "--method", "gpdm", "--iterations",
-                    "3", "--out", str(data / "m.gpdmgraph.npz")]) == 0
-        assert cli(["track", str(data / "b"), "--model", str(data / "m.gpdmgraph.npz"),
-                    "--method", "gpdm", "--particles", "20", "--out", str(data / "r")]) == 0
+    cli_run(data / "b", data / "m.gpdmgraph.npz", data / "r", "1:12", "1:40", 3, 20)
     return data / "r.run.npz"
 
 
