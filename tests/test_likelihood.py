@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from vision_fixtures import walk_body, walk_bundle
 
+from gpdmgraph.errors import InputError
 from gpdmgraph.motion.rotations import turn_limbs
 from gpdmgraph.vision.bundle import CaptureBundle
-from gpdmgraph.vision.likelihood import likelihood_terms, log_likelihood
+from gpdmgraph.vision.likelihood import LikelihoodSettings, likelihood_terms, log_likelihood
 
 # limb: (joint it turns about, marker indices that move with it)
 LIMBS = {"lupperarm": (3, [4, 5]), "llowerarm": (4, [5]), "rupperarm": (6, [7, 8]),
@@ -111,7 +112,6 @@ def test_compiled_costs_equal_the_numpy_reference():
 
     from reference_likelihood import reference_terms
 
-    from gpdmgraph.vision.likelihood import LikelihoodSettings
     from gpdmgraph.vision.observe import Observation
 
     bundle = CaptureBundle.open(walk_bundle())
@@ -134,3 +134,18 @@ def test_compiled_costs_equal_the_numpy_reference():
                 assert fast[name].dtype == np.float32 and fast[name].shape == (400,)
                 np.testing.assert_allclose(fast[name], slow[name], rtol=0, atol=2e-6,
                                            err_msg=f"{name}, frame {frame}")
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"fill_along": 0}, "likelihood.fill_along"),
+    ({"edge_samples": True}, "likelihood.edge_samples"),
+    ({"fill_across": 2.5}, "likelihood.fill_across"),
+    ({"coverage_margin_px": 0.0}, "likelihood.coverage_margin_px"),
+    ({"edge_weight": float("nan")}, "likelihood.edge_weight"),
+    ({"ground_weight": -1.0}, "likelihood.ground_weight"),
+])
+def test_settings_the_kernels_cannot_take_are_refused_by_name(change, field):
+    """A run file's settings reach the compiled kernels: a zero count would divide by zero."""
+    with pytest.raises(InputError, match=field):
+        LikelihoodSettings(**change)
+    assert LikelihoodSettings(ground_weight=0.0).ground_weight == 0.0

@@ -28,10 +28,11 @@ arithmetic over (P, 10, samples) arrays, whose temporaries did not fit the cache
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from gpdmgraph.validate import check_int, check_number
 from gpdmgraph.vision.body import CONE_MARKERS, BodyModel
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.observe import Observation
@@ -61,6 +62,17 @@ class LikelihoodSettings:
     coverage_margin_px: float = 2.0
     """Width (px) of the soft boundary in the coverage test: a foreground point this far inside
     a cone counts fully covered, this far outside not at all."""
+
+    def __post_init__(self) -> None:
+        """Refuse settings the compiled kernels cannot take (they come from run files too)."""
+        for f in fields(self):
+            name, value = f"likelihood.{f.name}", getattr(self, f.name)
+            if f.type == "int":
+                check_int(value, name, low=1, high=64)
+            elif f.name in ("ground_cap_px", "coverage_margin_px"):
+                check_number(value, name, low=0.0, low_open=True, high=1e4)
+            else:
+                check_number(value, name, low=0.0, high=1e6)
 
 
 @dataclass(frozen=True)
