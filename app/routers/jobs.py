@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -54,18 +57,20 @@ def param_error(exc: JobParamError) -> HTTPException:
          "msg": message, "type": "value_error"} for name, message in exc.errors])
 
 
-@router.get("/{job_id}")
-def get_job(state: State, job_id: str) -> dict:
+def _job_dict(job_id: str, look_up: Callable[[str], Any]) -> dict:
+    """``look_up(job_id)`` as a dict; an unknown id is a 404."""
     try:
-        return state.jobs.get(job_id).to_dict()
+        return look_up(job_id).to_dict()
     except KeyError:
         raise HTTPException(404, f"unknown job {job_id!r}") from None
+
+
+@router.get("/{job_id}")
+def get_job(state: State, job_id: str) -> dict:
+    return _job_dict(job_id, state.jobs.get)
 
 
 @router.post("/{job_id}/cancel")
 def cancel_job(state: State, job_id: str) -> dict:
     """Ask a job to stop at its next progress report."""
-    try:
-        return state.jobs.cancel(job_id).to_dict()
-    except KeyError:
-        raise HTTPException(404, f"unknown job {job_id!r}") from None
+    return _job_dict(job_id, state.jobs.cancel)
