@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -178,22 +178,37 @@ def load_json(path: str | Path, *, error: type[InputError] = InputError,
     return loads_strict(data, error=error, path=path)
 
 
-def _first_bad_text(data: Any, where: str = "") -> str | None:
-    if isinstance(data, str):
-        problem = text_problem(data, max_len=MAX_JSON_BYTES)
-        return None if problem is None else f"at {where or 'top level'} {problem}"
-    if isinstance(data, dict):
-        for key, value in data.items():
+def _first_problem(value: Any, where: str, leaf: Callable[[Any, str], str | None],
+                   keys: bool = False) -> str | None:
+    """The first problem ``leaf`` finds walking ``value`` (dicts and lists, depth first), with
+    its field path (``a.b[3]``); ``keys`` also checks the dicts' keys, at their dict's path."""
+    found = leaf(value, where)
+    if found:
+        return found
+    if isinstance(value, dict):
+        for key, item in value.items():
             inner = f"{where}.{key}" if where else str(key)
-            found = _first_bad_text(key, where) or _first_bad_text(value, inner)
+            found = (keys and _first_problem(key, where, leaf)) or \
+                _first_problem(item, inner, leaf, keys)
             if found:
                 return found
-    if isinstance(data, list):
-        for i, value in enumerate(data):
-            found = _first_bad_text(value, f"{where}[{i}]")
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            found = _first_problem(item, f"{where}[{i}]", leaf, keys)
             if found:
                 return found
     return None
+
+
+def _bad_text(value: Any, where: str) -> str | None:
+    if not isinstance(value, str):
+        return None
+    problem = text_problem(value, max_len=MAX_JSON_BYTES)
+    return None if problem is None else f"at {where or 'top level'} {problem}"
+
+
+def _first_bad_text(data: Any, where: str = "") -> str | None:
+    return _first_problem(data, where, _bad_text, keys=True)
 
 
 # ---- JSON out ---------------------------------------------------------------------------------
@@ -215,18 +230,12 @@ def plain(value: Any) -> Any:
 
 def first_non_finite(value: Any, where: str = "") -> str | None:
     """The field path (``a.b[3]``) of the first NaN or infinite number in ``value``, or None."""
-    if isinstance(value, float):
-        return None if math.isfinite(value) else (where or "(the result)")
-    if isinstance(value, dict):
-        for key, item in value.items():
-            found = first_non_finite(item, f"{where}.{key}" if where else str(key))
-            if found:
-                return found
-    elif isinstance(value, list):
-        for i, item in enumerate(value):
-            found = first_non_finite(item, f"{where}[{i}]")
-            if found:
-                return found
+    return _first_problem(value, where, _non_finite)
+
+
+def _non_finite(value: Any, where: str) -> str | None:
+    if isinstance(value, float) and not math.isfinite(value):
+        return where or "(the result)"
     return None
 
 
