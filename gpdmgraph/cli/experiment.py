@@ -51,7 +51,7 @@ def add_tracking(subparsers: argparse._SubParsersAction) -> None:
                     "same seed, so that methods pair up seed by seed. Cells run on Dask (a "
                     "LocalCluster here, or --scheduler ADDRESS); a finished result in DIR/cells "
                     "is not recomputed. Writes DIR/table.md (Table 3 beside the paper's: mean, "
-                    "median, 95%% bootstrap interval, failure rate, the graph's paired "
+                    "median, 95 % bootstrap interval, failure rate, the graph's paired "
                     "difference against each baseline; the generalisation protocols in a second "
                     "table), DIR/tracking_errors.png (Fig. 6) and DIR/tracking_transitions.png "
                     "(Fig. 7). The default run (5 protocols x 10 seeds x 3 methods) takes hours "
