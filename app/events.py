@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from app.jobs import Job, JobManager
+    from app.jobs import JobManager
     from app.runs import Registry
     from app.store import AnnotationStore
 
@@ -114,8 +114,8 @@ def connect(hub: EventHub, store: AnnotationStore, jobs: JobManager) -> None:
     """Publish the store's annotation changes and the manager's job changes on ``hub``."""
     store.subscribe(lambda action, item: hub.publish("annotations", action, item))
 
-    def job_changed(job: Job) -> None:
-        hub.publish("jobs", job.state, job.to_dict())
+    def job_changed(job: dict) -> None:
+        hub.publish("jobs", job["state"], job)
     jobs.subscribe(job_changed)
 
 

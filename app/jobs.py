@@ -9,6 +9,11 @@ and raises :class:`Cancelled` once the job has been cancelled, so a long job sto
 progress report. Jobs run one at a time on a worker thread (this is a 2-core machine and the
 library's numerics are already vectorised); their state is kept in memory and shown by the API.
 A failed job's error is one line; the traceback goes to the server's log.
+
+Every change of a job raises its ``revision`` (under the manager's lock, so a job's copies are
+ordered): a page that holds copies from a listing and from the live feed keeps the one with the
+higher revision, whichever arrived last (:meth:`JobManager.snapshot`, :meth:`JobManager.snapshots`
+take a copy that is whole, never half of one change).
 """
 
 from __future__ import annotations
@@ -85,17 +90,23 @@ class Job:
     error: str | None = None
     created: float = field(default_factory=time.time)
     finished: float | None = None
+    revision: int = 0
+    """Raised by one on every change of the job (state, progress, result), under the lock."""
     cancel_event: threading.Event = field(default_factory=threading.Event, repr=False)
     outputs: dict[str, Path] = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
+        """The job as the API shows it (take it under the manager's lock:
+        :meth:`JobManager.snapshot`)."""
         return {"id": self.id, "kind": self.kind, "params": self.params, "state": self.state,
                 "progress": self.progress, "message": self.message, "result": self.result,
-                "error": self.error, "created": self.created, "finished": self.finished}
+                "error": self.error, "created": self.created, "finished": self.finished,
+                "revision": self.revision}
 
 
-Listener = Callable[[Job], None]
-"""Called with a job whenever its state or progress changed (on the thread that changed it)."""
+Listener = Callable[[dict], None]
+"""Called with a job's copy (:meth:`Job.to_dict`, taken under the lock right after the change)
+whenever its state or progress changed, on the thread that changed it."""
 
 
 def one_line(text: str) -> str:
@@ -126,14 +137,15 @@ class JobManager:
         self.progress_interval_s = progress_interval_s
 
     def subscribe(self, listener: Listener) -> None:
-        """Call ``listener(job)`` on every change of any job (progress at most every
+        """Call ``listener(copy)`` on every change of any job (progress at most every
         ``progress_interval_s`` per job)."""
         self._listeners.append(listener)
 
     def _changed(self, job: Job) -> None:
+        copy = self.snapshot(job.id)
         for listener in list(self._listeners):
             try:
-                listener(job)
+                listener(copy)
             except Exception:  # a listener's bug must not stop the job
                 log.exception("job listener failed")
 
@@ -178,7 +190,7 @@ class JobManager:
         with self._start_lock:
             model, outputs = self.validate(kind, params)
             job = Job(uuid.uuid4().hex[:12], kind, model.model_dump(mode="json"),
-                      outputs=outputs)
+                      outputs=outputs, revision=1)
             with self._lock:
                 self._jobs[job.id] = job
         self._changed(job)
@@ -191,6 +203,7 @@ class JobManager:
             return
         with self._lock:
             job.state = "running"
+            job.revision += 1
         self._changed(job)
         last = [0.0]
 
@@ -198,6 +211,7 @@ class JobManager:
             with self._lock:
                 job.progress = float(min(max(fraction, 0.0), 1.0))
                 job.message = message
+                job.revision += 1
             now = time.monotonic()
             if now - last[0] >= self.progress_interval_s:
                 last[0] = now
@@ -230,6 +244,7 @@ class JobManager:
             job.finished = time.time()
             if state == "done":
                 job.progress = 1.0
+            job.revision += 1
         self._changed(job)
 
     def get(self, job_id: str) -> Job:
@@ -242,11 +257,24 @@ class JobManager:
         with self._lock:
             return sorted(self._jobs.values(), key=lambda j: j.created, reverse=True)
 
-    def cancel(self, job_id: str) -> Job:
-        """Ask a job to stop (it stops at its next progress report)."""
+    def snapshot(self, job_id: str) -> dict:
+        """A whole copy of one job as the API shows it (KeyError for an unknown id)."""
+        with self._lock:
+            if job_id not in self._jobs:
+                raise KeyError(f"unknown job {job_id!r}")
+            return self._jobs[job_id].to_dict()
+
+    def snapshots(self) -> list[dict]:
+        """Whole copies of every job, newest first, all taken in one step."""
+        with self._lock:
+            jobs = sorted(self._jobs.values(), key=lambda j: j.created, reverse=True)
+            return [job.to_dict() for job in jobs]
+
+    def cancel(self, job_id: str) -> dict:
+        """Ask a job to stop (it stops at its next progress report); its copy as it is now."""
         job = self.get(job_id)
         job.cancel_event.set()
-        return job
+        return self.snapshot(job_id)
 
     def wait(self, job_id: str, timeout_s: float) -> Job:
         """Block until the job has finished or the timeout passed (for the CLI and tests)."""

@@ -87,3 +87,28 @@ function live(handlers, resync = null) {
   });
   return source;
 }
+
+// Keep `item` in `map` (by its id) unless the map holds a copy at least as new: copies of one
+// thing come from listings and from the live feed, in any order, and the one with the higher
+// `revision` wins whichever arrived last. Returns whether `item` was kept.
+function keepNewer(map, item) {
+  const held = map.get(item.id);
+  if (held && !(item.revision > held.revision)) return false;
+  map.set(item.id, item);
+  return true;
+}
+
+// Wraps `fetcher` (a function returning a promise) so that an answer overtaken by the answer
+// of a later call is dropped (resolves to `inOrder.STALE`): a listing fetched again on every
+// live event then never replaces a newer listing with an older one that arrived late.
+function inOrder(fetcher) {
+  let issued = 0, shown = 0;
+  return async (...args) => {
+    const ticket = ++issued;
+    const answer = await fetcher(...args);
+    if (ticket < shown) return inOrder.STALE;
+    shown = ticket;
+    return answer;
+  };
+}
+inOrder.STALE = Symbol("overtaken by a later answer");

@@ -3,6 +3,7 @@ and leave what is stored unchanged."""
 
 from __future__ import annotations
 
+import asyncio
 import csv
 import io
 import json
@@ -25,6 +26,7 @@ from app.api import AppState, create_app
 from app.events import Event, EventHub, RunWatcher, connect
 from app.job_kinds import job_kinds
 from app.jobs import JobKind, JobManager
+from app.routers import events as events_router
 from app.runs import Registry
 from app.store import AnnotationStore
 from gpdmgraph import datasets
@@ -497,6 +499,67 @@ def test_annotations_jobs_and_runs_are_published(data_dir: Path, tmp_path: Path)
     finally:
         copy.unlink()
     assert watcher.check().data["removed"] == ["runs--copy"]
+
+
+def test_every_copy_of_a_job_is_whole_and_its_revision_orders_it(data_dir: Path,
+                                                                  tmp_path: Path) -> None:
+    """The jobs page keeps the copy with the higher revision: revisions rise with every event,
+    and a listing read at any moment (here on four threads while the job runs) is a whole copy
+    of one revision, the same as the event of that revision."""
+    hub = EventHub()
+    store = AnnotationStore(tmp_path / "a.sqlite")
+    jobs = JobManager({"slow": SLOW}, progress_interval_s=0.0)
+    connect(hub, store, jobs)
+    published: list[dict] = []
+    hub.subscribe(lambda event: published.append(event.data) if event.topic == "jobs" else None)
+    state = AppState(data_dir, Registry(data_dir), store, jobs, events=hub)
+    listed: list[dict] = []
+    with TestClient(create_app(state), base_url="http://127.0.0.1") as client:
+        job = client.post("/api/jobs", json={"kind": "slow", "params": {"steps": 40}}).json()
+        assert job["revision"] >= 1
+
+        def poll() -> None:
+            while jobs.get(job["id"]).state in ("queued", "running"):
+                listed.extend(client.get("/api/jobs").json())
+            listed.extend(client.get("/api/jobs").json())
+        pollers = [threading.Thread(target=poll) for _ in range(4)]
+        for poller in pollers:
+            poller.start()
+        for poller in pollers:
+            poller.join(60)
+        final = client.get(f"/api/jobs/{job['id']}").json()
+    jobs.shutdown()
+    revisions = [copy["revision"] for copy in published]
+    assert revisions == sorted(set(revisions)) and len(revisions) == 43  # queued, running, 40, done
+    assert [published[0]["state"], published[-1]["state"]] == ["queued", "done"]
+    assert final == published[-1] and final["revision"] == revisions[-1]
+    by_revision = {copy["revision"]: copy for copy in published}
+    assert len(listed) > 4 and all(copy["revision"] in by_revision for copy in listed)
+    for copy in listed:
+        assert copy == by_revision[copy["revision"]], "a listing mixed two changes of a job"
+
+
+def test_events_published_out_of_order_all_reach_the_stream() -> None:
+    """Two threads publishing at once can hand the stream event 2 before event 1: both go
+    out (a stream that skipped what is numbered below the last one sent lost event 1, and a
+    job's end with it)."""
+    hub = EventHub()
+
+    async def two_events() -> list[str]:
+        stream = events_router._stream(hub, {"jobs"}, hub.last_id)
+        assert (await anext(stream)).startswith("retry:")  # subscribed from here on
+        (deliver,) = hub._subscribers
+        first = Event(1, "jobs", "failed", {"id": "a", "revision": 3})
+        second = Event(2, "jobs", "queued", {"id": "b", "revision": 1})
+        deliver(second)
+        deliver(first)
+        sent = [await anext(stream), await anext(stream)]
+        hub.close()
+        await stream.aclose()
+        return sent
+
+    sent = asyncio.run(two_events())
+    assert [line.split("\n")[1] for line in sent] == [f"id: {hub.epoch}-2", f"id: {hub.epoch}-1"]
 
 
 @contextmanager

@@ -49,6 +49,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _live(page) -> None:
+    """Wait until the page is ready: loaded, and its live feed open."""
+    page.wait_for_function("document.body.dataset.live === 'open'", timeout=30_000)
+
+
 JOB_TIMEOUT_MS = 180_000
 """A job's first tracking compiles the likelihood kernels: minutes on a loaded machine."""
 
@@ -170,9 +175,10 @@ def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
         # a link fills the form in (a finished training job links "track with it" so)
         page.goto(server.url + "jobs?kind=track&bundle=demo/walking-test"
                                "&model=models/broken.gpdmgraph.npz")
+        _live(page)  # the form is built and the live feed open: the job's end will arrive
         assert page.locator("#field-model").input_value() == "models/broken.gpdmgraph.npz"
         page.get_by_role("button", name="Start: Track a capture").click()
-        failed = page.locator("#jobs tr[data-state=failed] td.result")
+        failed = page.locator("#jobs tr[data-state=failed] td.result", has_text="broken.gpdmgraph")
         _wait_for_job(failed, server)
         text = failed.inner_text()
         assert "broken.gpdmgraph.npz" in text and "\n" not in text and "Traceback" not in text
@@ -181,8 +187,6 @@ def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
         broken.unlink()
 
 
-def _live(page) -> None:
-    page.wait_for_function("document.body.dataset.live === 'open'", timeout=15_000)
 
 
 def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data_dir,
@@ -233,3 +237,100 @@ def test_the_scene_links_its_downloads_to_the_rest_port(server, browser, demo_da
     played = page.evaluate(PLAY_JS, href)
     assert "error" not in played and played["advanced"] > 0.3 and played["std"] > 10, played
     page.close()
+
+
+# The rules by which the pages merge listings with live events, run in the page itself: the
+# copy of higher revision wins whatever the order; an answer overtaken by a later one is dropped.
+MERGE_RULES_JS = """async () => {
+  const map = new Map();
+  const kept = [keepNewer(map, {id: "a", revision: 5, state: "failed"}),
+                keepNewer(map, {id: "a", revision: 2, state: "running"}),
+                keepNewer(map, {id: "a", revision: 5, state: "running"}),
+                keepNewer(map, {id: "b", revision: 1, state: "queued"}),
+                keepNewer(map, {id: "b", revision: 3, state: "done"})];
+  const waiting = [];
+  const fetch = inOrder((n) => new Promise((resolve) => waiting.push(() => resolve(n))));
+  const answers = [fetch(1), fetch(2), fetch(3)];
+  waiting[1](); waiting[2](); waiting[0]();  // answers arrive as 2, 3, then the oldest
+  const got = (await Promise.all(answers)).map((a) => a === inOrder.STALE ? "stale" : a);
+  return {kept, a: map.get("a").state, b: map.get("b").state, got};
+}"""
+
+
+def test_the_pages_merge_rules(server, browser) -> None:
+    page = browser.new_page()
+    page.goto(server.url + "jobs")
+    _live(page)
+    assert page.evaluate(MERGE_RULES_JS) == {
+        "kept": [True, False, False, True, True], "a": "failed", "b": "done",
+        "got": ["stale", 2, 3]}
+    page.close()
+
+
+def test_a_listing_older_than_the_live_feed_never_sets_a_job_back(server, browser,
+                                                                  data_dir) -> None:
+    """The race CI met: a listing the server read while the job ran reaches the page after
+    the job's end came over the live feed. Made to happen every time: the listing is held
+    back and answered, after the end, with the job's first copy (the one the server
+    published when it was queued, as a listing read then would have it)."""
+    broken = data_dir / "models" / "late.gpdmgraph.npz"
+    broken.parent.mkdir(exist_ok=True)
+    broken.write_bytes(b"not a model")
+    copies: list[dict] = []
+    unsubscribe = server.events.subscribe(
+        lambda event: copies.append(event.data) if event.topic == "jobs" else None)
+    try:
+        page = browser.new_page()
+        page.goto(server.url + "jobs?kind=track&bundle=demo/walking-test"
+                               "&model=models/late.gpdmgraph.npz")
+        _live(page)
+        held = []  # the first listing asked for from here on; everything else goes through
+        page.route("**/api/jobs", lambda route: held.append(route)
+                   if route.request.method == "GET" and not held else route.continue_())
+        page.evaluate("() => { window.listing = refresh(); }")
+        page.get_by_role("button", name="Start: Track a capture").click()
+        failed = page.locator("#jobs tr[data-state=failed] td.result", has_text="late.gpdmgraph")
+        _wait_for_job(failed, server)
+        (job_id,) = {c["id"] for c in copies
+                     if c["params"].get("model", "").endswith("late.gpdmgraph.npz")}
+        first = next(c for c in copies if c["id"] == job_id)
+        assert first["state"] == "queued" and len(held) == 1
+        others = [j for j in server.jobs.snapshots() if j["id"] != job_id]
+        held[0].fulfill(status=200, content_type="application/json",
+                        body=json.dumps([first, *others]))
+        page.evaluate("() => window.listing")
+        row = page.locator(f"#job-{job_id}")
+        assert row.get_attribute("data-state") == "failed"
+        assert "late.gpdmgraph.npz" in row.locator("td.result").inner_text()
+        page.close()
+    finally:
+        unsubscribe()
+        broken.unlink()
+
+
+def test_a_runs_listing_overtaken_by_a_later_one_is_dropped(server, browser, data_dir,
+                                                            demo_data) -> None:
+    """Two listings of the runs in flight, answered newest first: the table keeps the newer
+    (it has the run that appeared in between)."""
+    page = browser.new_page()
+    page.goto(server.url)
+    _live(page)
+    held = []  # the first listing asked for from here on; the later ones go through
+    page.route("**/api/runs", lambda route: route.continue_() if held else held.append(route))
+    page.evaluate("() => { window.older = loadRuns(); }")
+    copy = data_dir / "demo/later.run.npz"
+    try:
+        while not held:
+            page.wait_for_timeout(20)
+        older = held[0].fetch().json()
+        shutil.copy(data_dir / "demo/walking-graph.run.npz", copy)
+        page.evaluate("() => loadRuns()")
+        page.locator("#runs tr", has_text="demo--later").wait_for(timeout=10_000)
+        held[0].fulfill(status=200, content_type="application/json", body=json.dumps(older))
+        page.evaluate("() => window.older")
+        assert all(run["id"] != "demo--later" for run in older)
+        assert page.locator("#runs tr", has_text="demo--later").count() == 1
+    finally:
+        page.unroute("**/api/runs")
+        page.close()
+        copy.unlink()

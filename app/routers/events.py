@@ -72,10 +72,13 @@ async def _stream(hub: EventHub, wanted: set[str], after: int) -> AsyncIterator[
     unsubscribe = hub.subscribe(deliver)
     try:
         yield f"retry: 2000\nid: {hub.epoch}-{after}\n\n"
-        sent = after
+        # Events published on two threads at once can reach the queue out of their order:
+        # skip only what the history replayed (or what came before ``after``), never an
+        # event because a later-numbered one went out first.
+        replayed: set[int] = set()
         for event in hub.since(after):
             if event.topic in wanted:
-                sent = event.id
+                replayed.add(event.id)
                 yield sse(hub, event)
         quiet = 0.0
         while not hub.closed:
@@ -88,8 +91,7 @@ async def _stream(hub: EventHub, wanted: set[str], after: int) -> AsyncIterator[
                     yield ": keep-alive\n\n"
                 continue
             quiet = 0.0
-            if event.id > sent:  # not already replayed from the history
-                sent = event.id
+            if event.id > after and event.id not in replayed:
                 yield sse(hub, event)
     finally:
         unsubscribe()

@@ -27,7 +27,8 @@ def start_overlay(state: State, run: Run, truth: bool = True) -> dict:
     background; follow the job at ``/api/jobs/{id}``, then download ``overlay.mp4``."""
     bundle_of(run)
     try:
-        return state.jobs.start("overlay", {"run": run.id, "truth": truth}).to_dict()
+        return state.jobs.snapshot(state.jobs.start("overlay", {"run": run.id,
+                                                                 "truth": truth}).id)
     except JobParamError as exc:
         raise param_error(exc) from None
 

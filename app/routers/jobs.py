@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
@@ -33,7 +32,9 @@ def job_kinds(state: State) -> dict:
 
 @router.get("")
 def list_jobs(state: State) -> list[dict]:
-    return [job.to_dict() for job in state.jobs.list()]
+    """Every job, newest first; each copy carries its ``revision`` (raised on every change),
+    so a page that also follows ``/api/events`` keeps whichever copy is newer."""
+    return state.jobs.snapshots()
 
 
 @router.post("", status_code=202, responses={
@@ -45,7 +46,7 @@ def start_job(state: State, body: JobIn) -> dict:
     background. A refused parameter answers 422 (409 for an output that exists) before anything
     starts, with ``detail`` as FastAPI's own: ``[{"loc": ["body", "params", field], "msg"}]``."""
     try:
-        return state.jobs.start(body.kind, body.params).to_dict()
+        return state.jobs.snapshot(state.jobs.start(body.kind, body.params).id)
     except JobParamError as exc:
         raise param_error(exc) from None
 
@@ -57,17 +58,17 @@ def param_error(exc: JobParamError) -> HTTPException:
          "msg": message, "type": "value_error"} for name, message in exc.errors])
 
 
-def _job_dict(job_id: str, look_up: Callable[[str], Any]) -> dict:
-    """``look_up(job_id)`` as a dict; an unknown id is a 404."""
+def _job_dict(job_id: str, look_up: Callable[[str], dict]) -> dict:
+    """``look_up(job_id)`` (a job's copy); an unknown id is a 404."""
     try:
-        return look_up(job_id).to_dict()
+        return look_up(job_id)
     except KeyError:
         raise HTTPException(404, f"unknown job {job_id!r}") from None
 
 
 @router.get("/{job_id}")
 def get_job(state: State, job_id: str) -> dict:
-    return _job_dict(job_id, state.jobs.get)
+    return _job_dict(job_id, state.jobs.snapshot)
 
 
 @router.post("/{job_id}/cancel")
