@@ -115,3 +115,36 @@ def test_kernel_gradients_take_any_square_G(grad, log_theta):
     triangle = 2.0 * np.triu(G) - np.diag(np.diag(G))
     for a, b in zip(grad(X, log_theta, G), grad(X, log_theta, triangle), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize(("n", "d"), [(2, 1), (65, 2), (130, 4)])
+def test_compiled_contractions_match_dense_numpy(n, d):
+    """The one-pass triangle contraction (gp.contract) against the dense chain rule, for
+    latent dimensions other than the finite-difference tests' 3 and for larger N."""
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, d))
+    G = rng.normal(size=(n, n))
+    S = (G + G.T) / 2
+    a1, a2, a3, a4 = np.exp(log_alpha := np.array([0.3, -0.4, -1.2, 2.5]))
+    R = kernels.sq_dists(X)
+    M = S * a1 * np.exp(-0.5 * a2 * R)
+    dX = 2 * a2 * (M @ X - M.sum(1)[:, None] * X) + 2 * a3 * S @ X
+    dlog = [M.sum(), -0.5 * a2 * np.sum(M * R), a3 * np.sum(S * (X @ X.T)), -np.trace(S) / a4]
+    got_dX, got_dlog = kernels.rbf_linear_white_grad(X, log_alpha, G)
+    np.testing.assert_allclose(got_dX, dX, rtol=1e-10, atol=1e-10 * np.abs(dX).max())
+    np.testing.assert_allclose(got_dlog, dlog, rtol=1e-10, atol=1e-10)
+
+
+def test_compiled_contraction_never_compiles_at_call_time():
+    """Compiled for one signature when imported (from numba's disk cache): a fit cannot
+    trigger a compile inside a timed loop, and other types are refused rather than compiled."""
+    from gpdmgraph.gp import contract
+
+    X, G = _data()
+    kernels.rbf_white_grad(X, np.array([0.4, 3.0]), G)
+    kernels.rbf_linear_white_grad(X[:5, :2], np.array([0.2, -0.3, -1.5, 4.0]), G[:5, :5])
+    assert len(contract.triangle_gradients.signatures) == 1
+    with pytest.raises(TypeError, match="No matching definition"):
+        contract.triangle_gradients(G.astype(np.float32), G, X.T.copy(), X[:, 0].copy(), 1.0,
+                                    0.0, X.T.copy())
+    assert len(contract.triangle_gradients.signatures) == 1

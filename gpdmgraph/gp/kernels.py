@@ -85,7 +85,10 @@ def _rbf_parts(X: np.ndarray, gamma: float, scale: float, buffers: Buffers) -> P
 
     The exponent comes out of one matrix product of augmented points:
     [gamma x_i, -h_i + log scale, -1] . [x_j, 1, h_j] = log scale - gamma/2 |x_i - x_j|^2 with
-    h = gamma/2 |x|^2, so building E takes three passes over the (N,N) array.
+    h = gamma/2 |x|^2, so building E takes two passes over the (N,N) array: the product and
+    ``exp``. The diagonal's exponent is set to exactly log scale (rounding could leave it a
+    hair above), and the floor clip runs only when some exponent can reach it:
+    |x_i - x_j|^2 <= 4 max |x|^2.
     """
     n, d = X.shape
     x2 = np.einsum("ij,ij->i", X, X)
@@ -99,7 +102,9 @@ def _rbf_parts(X: np.ndarray, gamma: float, scale: float, buffers: Buffers) -> P
     right[:, d] = 1.0
     right[:, d + 1] = half
     E = np.matmul(left, right.T, out=buffers.get("E", (n, n)))
-    np.clip(E, EXP_FLOOR, np.log(scale), out=E)
+    E.flat[::n + 1] = np.log(scale)
+    if np.log(scale) - 2.0 * gamma * float(x2.max()) < EXP_FLOOR:
+        np.maximum(E, EXP_FLOOR, out=E)
     np.exp(E, out=E)
     return Parts(x2, E)
 
@@ -128,26 +133,33 @@ def rbf_white_diag(n: int, log_beta: np.ndarray) -> np.ndarray:
     return np.full(n, 1.0 + np.exp(-log_beta[1]))
 
 
-def _rbf_grad(X: np.ndarray, M: np.ndarray, gamma: float, parts: Parts) -> tuple[np.ndarray,
-                                                                                  float]:
-    """dL/dX and dL/dlog gamma of L = sum(G * E), E = exp(-gamma/2 R(X)), given M = G * E.
+def triangle_of(G: np.ndarray) -> np.ndarray:
+    """The one triangle H (upper, C-ordered) with sum_{i<=j} H_ij K_ij = sum(G * K) for
+    symmetric K: ``triu(G + G^T) - diag(G)``, for any square G."""
+    H = np.triu(G + G.T)
+    H.flat[::len(H) + 1] = np.diagonal(G)
+    return H
 
-    Any square G: row and column sums both enter. Two passes over M (products with [X, 1]
-    give M X and the row sums together); sum(M * R) = sum_ij M_ij (x2_i + x2_j - 2 x_i.x_j)
-    comes from those, so no distance matrix is kept.
-    """
-    n, d = X.shape
-    X1 = np.empty((n, d + 1))
-    X1[:, :d] = X
-    X1[:, d] = 1.0
-    MX1 = M @ X1
-    MtX1 = M.T @ X1
-    rows = MX1[:, d] + MtX1[:, d]
-    dX = MX1[:, :d] + MtX1[:, :d]
-    sum_mr = float(rows @ parts.x2) - 2.0 * np.vdot(MX1[:, :d], X)
-    dX -= rows[:, None] * X
-    dX *= gamma
-    return dX, -0.5 * gamma * sum_mr
+
+def _triangle_sums(X: np.ndarray, H: np.ndarray, parts: Parts, gamma: float, linear: float):
+    """dL/dX (N,d) and the sums of :func:`gp.contract.triangle_gradients` for triangle H."""
+    from gpdmgraph.gp.contract import triangle_gradients  # numba loads on first use
+
+    XT = np.ascontiguousarray(X.T)
+    dXT = np.empty_like(XT)
+    sums = triangle_gradients(np.ascontiguousarray(H), parts.E, XT, parts.x2, float(gamma),
+                              float(linear), dXT)
+    return dXT.T, sums
+
+
+def rbf_white_grad_triangle(
+    X: np.ndarray, log_beta: np.ndarray, H: np.ndarray, parts: Parts
+) -> tuple[np.ndarray, np.ndarray]:
+    """dL/dX (N,d) and dL/dlog_beta (2,) of L = sum over i <= j of H_ij K_ij (H's upper
+    triangle, as the objective keeps dL/dK), reusing ``parts`` from :func:`rbf_white_parts`."""
+    gamma = np.exp(log_beta[0])
+    dX, (_, sum_mr, _, trace) = _triangle_sums(X, H, parts, gamma, 0.0)
+    return dX, np.array([-0.5 * gamma * sum_mr, -np.exp(-log_beta[1]) * trace])
 
 
 def rbf_white_grad(
@@ -161,13 +173,9 @@ def rbf_white_grad(
 
     ``parts`` from :func:`rbf_white_parts` saves rebuilding them.
     """
-    buffers = buffers or Buffers()
     if parts is None:
         parts = rbf_white_parts(X, log_beta, buffers)[1]
-    M = np.multiply(G, parts.E, out=buffers.get("M", parts.E.shape))
-    dX, d_log_gamma = _rbf_grad(X, M, np.exp(log_beta[0]), parts)
-    d_log_prec = -np.exp(-log_beta[1]) * np.trace(G)
-    return dX, np.array([d_log_gamma, d_log_prec])
+    return rbf_white_grad_triangle(X, log_beta, triangle_of(G), parts)
 
 
 def rbf_linear_white(
@@ -199,6 +207,16 @@ def rbf_linear_white_diag(Z: np.ndarray, log_alpha: np.ndarray) -> np.ndarray:
     return a1 + a3 * np.einsum("ij,ij->i", Z, Z) + 1.0 / a4
 
 
+def rbf_linear_white_grad_triangle(
+    X: np.ndarray, log_alpha: np.ndarray, H: np.ndarray, parts: Parts
+) -> tuple[np.ndarray, np.ndarray]:
+    """dL/dX (N,d) and dL/dlog_alpha (4,) of L = sum over i <= j of H_ij K_ij (H's upper
+    triangle), reusing ``parts`` from :func:`rbf_linear_white_parts`."""
+    _, a2, a3, a4 = np.exp(log_alpha)
+    dX, (sum_m, sum_mr, sum_hxx, trace) = _triangle_sums(X, H, parts, a2, a3)
+    return dX, np.array([sum_m, -0.5 * a2 * sum_mr, a3 * sum_hxx, -trace / a4])
+
+
 def rbf_linear_white_grad(
     X: np.ndarray,
     log_alpha: np.ndarray,
@@ -210,14 +228,6 @@ def rbf_linear_white_grad(
 
     ``parts`` from :func:`rbf_linear_white_parts` saves rebuilding them.
     """
-    buffers = buffers or Buffers()
-    a1, a2, a3, a4 = np.exp(log_alpha)
     if parts is None:
         parts = rbf_linear_white_parts(X, log_alpha, buffers)[1]
-    M = np.multiply(G, parts.E, out=buffers.get("M", parts.E.shape))
-    GX = G @ X
-    GX += G.T @ X
-    dX, d_log_a2 = _rbf_grad(X, M, a2, parts)
-    dX += a3 * GX
-    grads = np.array([np.sum(M), d_log_a2, 0.5 * a3 * np.vdot(GX, X), -np.trace(G) / a4])
-    return dX, grads
+    return rbf_linear_white_grad_triangle(X, log_alpha, triangle_of(G), parts)

@@ -91,15 +91,21 @@ def triangular_inverse(
     return out
 
 
+def inverse_from_triangular(Li: np.ndarray) -> np.ndarray:
+    """K^-1 = L^-T L^-1's lower triangle (Fortran-ordered, zeros above) from L^-1 (Fortran-
+    ordered lower triangle, as :func:`triangular_inverse` gives it), in L^-1's memory."""
+    inv, info = lapack.dlauum(Li, lower=1, overwrite_c=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"lauum failed (info={info})")
+    return inv
+
+
 def inverse_from_cholesky(L: np.ndarray, buffers: Buffers | None = None) -> np.ndarray:
     """K^-1's lower triangle (Fortran-ordered, zeros above) from K's lower Cholesky factor L,
     in an array of ``buffers`` if given."""
     out = None if buffers is None else buffers.get("inverse", L.shape, "F")
     sub = None if buffers is None else buffers.child("inverse")
-    inv, info = lapack.dlauum(triangular_inverse(L, out, sub), lower=1, overwrite_c=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"lauum failed (info={info})")
-    return inv
+    return inverse_from_triangular(triangular_inverse(L, out, sub))
 
 
 def symmetric_from_lower(T: np.ndarray) -> np.ndarray:
