@@ -6,14 +6,64 @@ gets K^-1 from the factor through ``trtri``, which on this machine's OpenBLAS ru
 speed of a matrix product (N = 323: 1.1 ms, against 0.5 ms for the recursive blocking below,
 whose work is two triangular products per level). ``lauum`` then forms L^-T L^-1.
 
-Results are Fortran-ordered lower triangles with zeros above the diagonal: their ``.T`` is a
-C-ordered upper triangle holding the same numbers, which is how the objective reads them.
+Everything runs in place in one Fortran-ordered array: K's lower triangle becomes L, then
+L^-1, then K^-1, with no copies and no scratch arrays. scipy's f2py wrappers cannot do that for
+a sub-block (they copy anything that is not contiguous, and a block of a matrix is not), so the
+blocked inverse calls the same LAPACK/BLAS routines through the function pointers that
+``scipy.linalg.cython_blas`` / ``cython_lapack`` publish, with the leading dimension of the
+whole array; a call costs about a microsecond and releases the GIL. Only lower triangles are
+read or written: what lies above the diagonal is left as it was.
 """
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
-from scipy.linalg import blas, lapack
+from scipy.linalg import cython_blas, cython_lapack
+
+
+def _cython_function(module, name: str, n_args: int):
+    """A ctypes function for ``module``'s exported routine ``name`` (all arguments pointers)."""
+    capsule = module.__pyx_capi__[name]
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+    get_pointer.restype = ctypes.c_void_p
+    get_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    address = get_pointer(capsule, get_name(capsule))
+    return ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * n_args)(address)
+
+
+_dpotrf = _cython_function(cython_lapack, "dpotrf", 5)  # uplo, n, a, lda, info
+_dtrtri = _cython_function(cython_lapack, "dtrtri", 6)  # uplo, diag, n, a, lda, info
+_dlauum = _cython_function(cython_lapack, "dlauum", 5)  # uplo, n, a, lda, info
+_dtrmm = _cython_function(cython_blas, "dtrmm", 11)
+"""side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb"""
+
+_CHARS = ctypes.create_string_buffer(b"LNR")
+_L, _N, _R = (ctypes.addressof(_CHARS) + i for i in range(3))
+_DOUBLES = (ctypes.c_double * 2)(1.0, -1.0)
+_ONE, _MINUS_ONE = ctypes.addressof(_DOUBLES), ctypes.addressof(_DOUBLES) + 8
+
+
+class _Ints:
+    """A few int arguments and an info word, passed by address (a fresh set per call, so
+    concurrent calls from threads cannot share one)."""
+
+    def __init__(self, *values: int) -> None:
+        self.array = (ctypes.c_int * (len(values) + 1))(*values)
+        base = ctypes.addressof(self.array)
+        self.addresses = [base + 4 * i for i in range(len(values) + 1)]
+
+    @property
+    def info(self) -> int:
+        return self.array[-1]
+
+
+def _address(F: np.ndarray) -> int:
+    """Address of F's first element (``__array_interface__``: 4x cheaper than ``.ctypes``)."""
+    return F.__array_interface__["data"][0]
 
 
 class Buffers:
@@ -46,66 +96,87 @@ LEAF = 64
 """Blocks at most this big are inverted by LAPACK's ``trtri`` (measured fastest at 32-128)."""
 
 
+def _lower_view(K: np.ndarray) -> np.ndarray:
+    """K itself if Fortran-ordered, else K.T (a C-ordered K's transpose, the same memory):
+    a square Fortran-ordered array over K's memory, whose lower triangle is C-ordered K's
+    upper one."""
+    F = K if K.flags.f_contiguous else K.T
+    if not (F.flags.f_contiguous and F.ndim == 2 and F.shape[0] == F.shape[1]
+            and F.dtype == np.float64):
+        raise ValueError("expected a contiguous square float64 matrix")
+    return F
+
+
+def cholesky_lower_inplace(F: np.ndarray) -> None:
+    """Overwrite the lower triangle of Fortran-ordered F with its Cholesky factor L.
+
+    Raises ``np.linalg.LinAlgError`` if F is not positive definite.
+    """
+    n = F.shape[0]
+    ints = _Ints(n)
+    _dpotrf(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
+    if ints.info != 0:
+        raise np.linalg.LinAlgError(f"covariance is not positive definite (potrf info={ints.info})")
+
+
+def _invert_lower(address: int, n: int, lda: int) -> None:
+    """L^-1 over L for the n x n lower-triangular block at ``address`` (leading dimension lda).
+
+    Blocked by halves: [[A, 0], [B, C]]^-1 = [[A^-1, 0], [-C^-1 B A^-1, C^-1]]: invert A and C
+    in place, then two triangular products on B in place.
+    """
+    if n <= LEAF:
+        ints = _Ints(n, lda)
+        _dtrtri(_L, _N, ints.addresses[0], address, ints.addresses[1], ints.addresses[2])
+        if ints.info != 0:
+            raise np.linalg.LinAlgError(f"singular triangular factor (trtri info={ints.info})")
+        return
+    h = n // 2
+    a, b, c = address, address + 8 * h, address + 8 * (h + h * lda)
+    _invert_lower(a, h, lda)
+    _invert_lower(c, n - h, lda)
+    ints = _Ints(n - h, h, lda)
+    m, k, ld = ints.addresses[:3]
+    _dtrmm(_L, _L, _N, _N, m, k, _MINUS_ONE, c, ld, b, ld)  # B <- -C^-1 B
+    _dtrmm(_R, _L, _N, _N, m, k, _ONE, a, ld, b, ld)  # B <- B A^-1
+
+
+def invert_lower_inplace(F: np.ndarray) -> None:
+    """Overwrite the lower triangle L of Fortran-ordered F with L^-1."""
+    _invert_lower(_address(F), F.shape[0], F.shape[0])
+
+
+def lower_product_inplace(F: np.ndarray) -> None:
+    """Overwrite the lower triangle M of Fortran-ordered F with M^T M's (LAPACK ``lauum``):
+    from L^-1, K^-1 = L^-T L^-1."""
+    n = F.shape[0]
+    ints = _Ints(n)
+    _dlauum(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
+    if ints.info != 0:
+        raise np.linalg.LinAlgError(f"lauum failed (info={ints.info})")
+
+
 def cholesky_inplace(K: np.ndarray) -> np.ndarray:
     """Lower Cholesky factor of the symmetric C-ordered K, written over K's memory.
 
     Returns L (Fortran-ordered, zeros above the diagonal); K itself then holds L^T. Raises
     ``np.linalg.LinAlgError`` if K is not positive definite.
     """
-    L, info = lapack.dpotrf(K.T, lower=1, clean=1, overwrite_a=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"covariance is not positive definite (potrf info={info})")
-    return L
-
-
-def triangular_inverse(
-    L: np.ndarray, out: np.ndarray | None = None, buffers: Buffers | None = None
-) -> np.ndarray:
-    """L^-1 for a lower-triangular L (zeros above the diagonal), Fortran-ordered, in ``out``.
-
-    Blocked by halves: [[A, 0], [B, C]]^-1 = [[A^-1, 0], [-C^-1 B A^-1, C^-1]], the two
-    triangular products done in place in ``buffers``.
-    """
-    n = L.shape[0]
-    if out is None:
-        out = np.empty((n, n), order="F")
-    if n <= LEAF:
-        inv, info = lapack.dtrtri(L, lower=1)
-        if info != 0:
-            raise np.linalg.LinAlgError(f"singular triangular factor (trtri info={info})")
-        out[...] = inv
-        return out
-    buffers = buffers if buffers is not None else Buffers()
-    h = n // 2
-    a_inv = triangular_inverse(L[:h, :h], buffers.get("a", (h, h), "F"), buffers.child("a"))
-    c_inv = triangular_inverse(L[h:, h:], buffers.get("c", (n - h, n - h), "F"),
-                               buffers.child("c"))
-    b = buffers.get("b", (n - h, h), "F")
-    np.copyto(b, L[h:, :h])
-    b = blas.dtrmm(-1.0, c_inv, b, lower=1, overwrite_b=1)
-    b = blas.dtrmm(1.0, a_inv, b, side=1, lower=1, overwrite_b=1)
-    out[:h, :h] = a_inv
-    out[h:, h:] = c_inv
-    out[h:, :h] = b
-    out[:h, h:] = 0.0
-    return out
-
-
-def inverse_from_triangular(Li: np.ndarray) -> np.ndarray:
-    """K^-1 = L^-T L^-1's lower triangle (Fortran-ordered, zeros above) from L^-1 (Fortran-
-    ordered lower triangle, as :func:`triangular_inverse` gives it), in L^-1's memory."""
-    inv, info = lapack.dlauum(Li, lower=1, overwrite_c=1)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"lauum failed (info={info})")
-    return inv
+    F = _lower_view(K)
+    cholesky_lower_inplace(F)
+    F[np.triu_indices(len(F), 1)] = 0.0
+    return F
 
 
 def inverse_from_cholesky(L: np.ndarray, buffers: Buffers | None = None) -> np.ndarray:
     """K^-1's lower triangle (Fortran-ordered, zeros above) from K's lower Cholesky factor L,
     in an array of ``buffers`` if given."""
-    out = None if buffers is None else buffers.get("inverse", L.shape, "F")
-    sub = None if buffers is None else buffers.child("inverse")
-    return inverse_from_triangular(triangular_inverse(L, out, sub))
+    out = np.empty(L.shape, order="F") if buffers is None else buffers.get("inverse", L.shape,
+                                                                            "F")
+    np.copyto(out, np.tril(L))
+    invert_lower_inplace(out)
+    lower_product_inplace(out)
+    return out
 
 
 def symmetric_from_lower(T: np.ndarray) -> np.ndarray:

@@ -15,8 +15,8 @@ are included so the value is a true negative log density up to the hyperparamete
 
 One evaluation costs, per covariance K: one Cholesky factorisation (the log-determinant) and
 K^-1 formed from that factor (``gp.linalg``; the log-determinant's gradient needs every entry of
-it): L^-1 by a blocked triangular inverse, then K^-1 Y as two triangular products with L^-1,
-then K^-1 = L^-T L^-1 in L^-1's memory.
+it), all in K's own memory: L, then L^-1 by a blocked triangular inverse, K^-1 Y as two
+triangular products with L^-1, then K^-1 = L^-T L^-1 and dL/dK over it.
 Symmetric matrices are computed and kept as one triangle: ``dL/dK`` reaches the kernels as
 ``2 triu(G) - diag(G)``, whose sum against the symmetric K is G's, and the kernels reuse the
 exponential part they built K from. No (N x N x d) temporaries. With one ``buffers`` passed to
@@ -44,29 +44,32 @@ def gaussian_term(
     K: np.ndarray, Y: np.ndarray, buffers: linalg.Buffers | None = None
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """-log N(Y | 0, K) for the D columns of Y (N,D), H = 2 triu(G) - diag(G) for G = dL/dK
-    (so that sum(H * dK) = sum(G * dK) for symmetric dK), and K^-1 Y. K is overwritten.
+    (so that sum(H * dK) = sum(G * dK) for symmetric dK), and K^-1 Y.
+
+    K (C-ordered, symmetric) is overwritten: H is its upper triangle, in K's memory (below the
+    diagonal is left over from K). In Fortran order (``K.T``) that triangle is the lower one,
+    where L, then L^-1, then K^-1 are formed in place.
     """
     n, dim = Y.shape
     buffers = buffers if buffers is not None else linalg.Buffers()
-    L = linalg.cholesky_inplace(K)
-    logdet = 2.0 * np.sum(np.log(np.diagonal(L)))
-    Li = linalg.triangular_inverse(L, buffers.get("inverse", (n, n), "F"),
-                                   buffers.child("inverse"))
+    F = K.T
+    linalg.cholesky_lower_inplace(F)
+    logdet = 2.0 * np.sum(np.log(np.diagonal(F)))
+    linalg.invert_lower_inplace(F)
     # B = L^-1 Y, then A = L^-T B = K^-1 Y in the same (Fortran-ordered) array: two triangular
     # products with L^-1 before it becomes K^-1 (measured 10 % cheaper than one symmetric
     # product with K^-1 afterwards), and Y' K^-1 Y = |B|^2.
     A = buffers.get("A", (n, dim), order="F")
     np.copyto(A, Y)
-    B = blas.dtrmm(1.0, Li, A, lower=1, overwrite_b=1)
+    B = blas.dtrmm(1.0, F, A, lower=1, overwrite_b=1)
     quad = float(np.vdot(B, B))
-    A = blas.dtrmm(1.0, Li, B, lower=1, trans_a=1, overwrite_b=1)
-    inv = linalg.inverse_from_triangular(Li)  # K^-1's lower triangle, Fortran order
+    A = blas.dtrmm(1.0, F, B, lower=1, trans_a=1, overwrite_b=1)
+    linalg.lower_product_inplace(F)  # K^-1
     value = 0.5 * dim * logdet + 0.5 * quad + 0.5 * n * dim * LOG_2PI
     # G = dim/2 K^-1 - 1/2 A A^T; in the triangle form H its off-diagonal entries double.
-    inv = blas.dsyrk(-1.0, A, beta=float(dim), c=inv, lower=1, overwrite_c=1)
-    H = inv.T  # C-ordered upper triangle
-    H.flat[::n + 1] *= 0.5
-    return float(value), H, A
+    blas.dsyrk(-1.0, A, beta=float(dim), c=F, lower=1, overwrite_c=1)
+    K.flat[::n + 1] *= 0.5
+    return float(value), K, A
 
 
 def mapping_term(
