@@ -40,9 +40,11 @@ _dtrtri = _cython_function(cython_lapack, "dtrtri", 6)  # uplo, diag, n, a, lda,
 _dlauum = _cython_function(cython_lapack, "dlauum", 5)  # uplo, n, a, lda, info
 _dtrmm = _cython_function(cython_blas, "dtrmm", 11)
 """side, uplo, transa, diag, m, n, alpha, a, lda, b, ldb"""
+_dsyrk = _cython_function(cython_blas, "dsyrk", 10)
+"""uplo, trans, n, k, alpha, a, lda, beta, c, ldc"""
 
-_CHARS = ctypes.create_string_buffer(b"LNR")
-_L, _N, _R = (ctypes.addressof(_CHARS) + i for i in range(3))
+_CHARS = ctypes.create_string_buffer(b"LNRT")
+_L, _N, _R, _T = (ctypes.addressof(_CHARS) + i for i in range(4))
 _DOUBLES = (ctypes.c_double * 2)(1.0, -1.0)
 _ONE, _MINUS_ONE = ctypes.addressof(_DOUBLES), ctypes.addressof(_DOUBLES) + 8
 
@@ -154,6 +156,34 @@ def lower_product_inplace(F: np.ndarray) -> None:
     _dlauum(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
     if ints.info != 0:
         raise np.linalg.LinAlgError(f"lauum failed (info={ints.info})")
+
+
+def _check_panel(F: np.ndarray, B: np.ndarray) -> None:
+    """B must be a Fortran-ordered float64 (n, k) panel for the n x n F."""
+    if not (B.flags.f_contiguous and B.dtype == np.float64 and B.ndim == 2
+            and B.shape[0] == F.shape[0]):
+        raise ValueError(f"expected a Fortran-ordered float64 ({F.shape[0]}, k) array")
+
+
+def lower_times_inplace(F: np.ndarray, B: np.ndarray, transpose: bool = False) -> None:
+    """B <- T B (or T^T B) for the lower triangle T of Fortran-ordered F, B (n, k) Fortran-
+    ordered, in place."""
+    _check_panel(F, B)
+    n, k = B.shape
+    ints = _Ints(n, k)
+    _dtrmm(_L, _L, _T if transpose else _N, _N, ints.addresses[0], ints.addresses[1], _ONE,
+           _address(F), ints.addresses[0], _address(B), ints.addresses[0])
+
+
+def rank_update_lower_inplace(F: np.ndarray, A: np.ndarray, alpha: float, beta: float) -> None:
+    """F's lower triangle <- alpha A A^T + beta F's, for A (n, k) Fortran-ordered (``syrk``)."""
+    _check_panel(F, A)
+    n, k = A.shape
+    ints = _Ints(n, k)
+    scalars = (ctypes.c_double * 2)(alpha, beta)
+    base = ctypes.addressof(scalars)
+    _dsyrk(_L, _N, ints.addresses[0], ints.addresses[1], base, _address(A), ints.addresses[0],
+           base + 8, _address(F), ints.addresses[0])
 
 
 def cholesky_inplace(K: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ every call (as the fit does) the N x N work arrays are allocated once per fit.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import blas, cho_solve, cholesky
+from scipy.linalg import cho_solve, cholesky
 
 from gpdmgraph.gp import kernels, linalg
 
@@ -61,13 +61,13 @@ def gaussian_term(
     # product with K^-1 afterwards), and Y' K^-1 Y = |B|^2.
     A = buffers.get("A", (n, dim), order="F")
     np.copyto(A, Y)
-    B = blas.dtrmm(1.0, F, A, lower=1, overwrite_b=1)
-    quad = float(np.vdot(B, B))
-    A = blas.dtrmm(1.0, F, B, lower=1, trans_a=1, overwrite_b=1)
+    linalg.lower_times_inplace(F, A)  # B
+    quad = float(np.vdot(A, A))
+    linalg.lower_times_inplace(F, A, transpose=True)
     linalg.lower_product_inplace(F)  # K^-1
     value = 0.5 * dim * logdet + 0.5 * quad + 0.5 * n * dim * LOG_2PI
     # G = dim/2 K^-1 - 1/2 A A^T; in the triangle form H its off-diagonal entries double.
-    blas.dsyrk(-1.0, A, beta=float(dim), c=F, lower=1, overwrite_c=1)
+    linalg.rank_update_lower_inplace(F, A, -1.0, float(dim))
     K.flat[::n + 1] *= 0.5
     return float(value), K, A
 
