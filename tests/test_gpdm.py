@@ -245,3 +245,14 @@ def test_reused_buffers_give_the_same_objective():
         assert fresh[0] == reused[0]
         for a, b in zip(fresh[1:], reused[1:], strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_two_threads_give_the_same_fit_to_the_bit():
+    """n_threads = 2 runs the dynamics term beside the mapping term: same arithmetic."""
+    _, noisy = lds_data()
+    one = GPDM(max_iter=15, n_rounds=2, seed=0).fit(noisy)
+    two = GPDM(max_iter=15, n_rounds=2, seed=0, n_threads=2).fit(noisy)
+    np.testing.assert_array_equal(one.Z_, two.Z_)
+    assert one.objective_ == two.objective_ and one.n_iter_ == two.n_iter_
+    with pytest.raises(FitError, match="n_threads must be 1 or 2"):
+        GPDM(n_threads=3).fit(noisy)

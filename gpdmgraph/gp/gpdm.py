@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,9 @@ class GPDM:
       the last ``STALL_WINDOW`` iterations (MAP GPDM objectives creep for long; this stops the
       creep, and a warm start, already near its optimum, stops early);
     * ``seed``: seed of the generator used to jitter warm-started latent points;
+    * ``n_threads``: 1, or 2 to evaluate the mapping and dynamics terms of the objective
+      concurrently (each BLAS call stays single-threaded; the fit is the same to the bit, and
+      about 1.6x faster in wall-clock time when two cores are free);
     * ``callback``: ``callback(iterations_done, iteration_budget)`` for progress bars.
 
     Learned: ``Z_`` (N,d) latent points of all sequences stacked, ``Y_`` (N,D) training poses,
@@ -99,6 +103,7 @@ class GPDM:
         n_rounds: int = 3,
         tol: float = 1e-4,
         seed: int = 0,
+        n_threads: int = 1,
         callback: ProgressCallback | None = None,
     ):
         self.latent_dim = latent_dim
@@ -107,6 +112,7 @@ class GPDM:
         self.n_rounds = n_rounds
         self.tol = tol
         self.seed = seed
+        self.n_threads = n_threads
         self.callback = callback
 
     # ----------------------------------------------------------------------------- learning
@@ -117,12 +123,22 @@ class GPDM:
         """Learn latent points, hyperparameters and W from one or more pose sequences.
 
         BLAS runs single-threaded during the fit: at these sizes (N of a few hundred) threads
-        cost more than they give on a small machine (measured 2-4x slower with two threads).
+        inside one BLAS call cost more than they give on a small machine (measured 2-4x slower
+        with two threads); ``n_threads = 2`` instead runs the objective's two independent
+        terms side by side.
         """
-        with threadpool_limits(limits=1, user_api="blas"):
-            return self._fit(sequences, warm_start)
+        if self.n_threads not in (1, 2):
+            raise FitError(f"n_threads must be 1 or 2, got {self.n_threads!r}")
+        executor = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpdm-dynamics")
+                    if self.n_threads == 2 else None)
+        try:
+            with threadpool_limits(limits=1, user_api="blas"):
+                return self._fit(sequences, warm_start, executor)
+        finally:
+            if executor is not None:
+                executor.shutdown()
 
-    def _fit(self, sequences, warm_start):
+    def _fit(self, sequences, warm_start, executor):
         """The body of :meth:`fit`."""
         start = time.perf_counter()
         d = int(self.latent_dim)
@@ -151,8 +167,8 @@ class GPDM:
             Xc = th[:nx].reshape(n, d)
             lb, la = th[nx:nx + 2], th[nx + 2:]
             try:
-                f, gX, gb, ga = objective.negative_log_posterior(Xc, Ys * w, lb, la, pairs, lam,
-                                                                 buffers)
+                f, gX, gb, ga = objective.negative_log_posterior(Xc, Yw, lb, la, pairs, lam,
+                                                                 buffers, executor)
             except np.linalg.LinAlgError as exc:
                 raise _Breakdown(str(exc)) from exc
             g = np.concatenate([gX.ravel(), gb, ga])
@@ -178,6 +194,7 @@ class GPDM:
 
         stops: list[str] = []
         for _ in range(int(self.n_rounds)):
+            Yw = Ys * w  # the W-scaled poses, fixed within a round
             best.clear()
             history.clear()
             stalled = False

@@ -98,14 +98,19 @@ LEAF = 64
 """Blocks at most this big are inverted by LAPACK's ``trtri`` (measured fastest at 32-128)."""
 
 
+def _check_square(F: np.ndarray) -> None:
+    """The routines below take raw addresses: F must be a Fortran-ordered float64 square."""
+    if not (F.ndim == 2 and F.flags.f_contiguous and F.shape[0] == F.shape[1]
+            and F.dtype == np.float64):
+        raise ValueError("expected a Fortran-ordered square float64 matrix")
+
+
 def _lower_view(K: np.ndarray) -> np.ndarray:
     """K itself if Fortran-ordered, else K.T (a C-ordered K's transpose, the same memory):
     a square Fortran-ordered array over K's memory, whose lower triangle is C-ordered K's
     upper one."""
     F = K if K.flags.f_contiguous else K.T
-    if not (F.flags.f_contiguous and F.ndim == 2 and F.shape[0] == F.shape[1]
-            and F.dtype == np.float64):
-        raise ValueError("expected a contiguous square float64 matrix")
+    _check_square(F)
     return F
 
 
@@ -114,6 +119,7 @@ def cholesky_lower_inplace(F: np.ndarray) -> None:
 
     Raises ``np.linalg.LinAlgError`` if F is not positive definite.
     """
+    _check_square(F)
     n = F.shape[0]
     ints = _Ints(n)
     _dpotrf(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
@@ -145,12 +151,14 @@ def _invert_lower(address: int, n: int, lda: int) -> None:
 
 def invert_lower_inplace(F: np.ndarray) -> None:
     """Overwrite the lower triangle L of Fortran-ordered F with L^-1."""
+    _check_square(F)
     _invert_lower(_address(F), F.shape[0], F.shape[0])
 
 
 def lower_product_inplace(F: np.ndarray) -> None:
     """Overwrite the lower triangle M of Fortran-ordered F with M^T M's (LAPACK ``lauum``):
     from L^-1, K^-1 = L^-T L^-1."""
+    _check_square(F)
     n = F.shape[0]
     ints = _Ints(n)
     _dlauum(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
@@ -160,6 +168,7 @@ def lower_product_inplace(F: np.ndarray) -> None:
 
 def _check_panel(F: np.ndarray, B: np.ndarray) -> None:
     """B must be a Fortran-ordered float64 (n, k) panel for the n x n F."""
+    _check_square(F)
     if not (B.flags.f_contiguous and B.dtype == np.float64 and B.ndim == 2
             and B.shape[0] == F.shape[0]):
         raise ValueError(f"expected a Fortran-ordered float64 ({F.shape[0]}, k) array")

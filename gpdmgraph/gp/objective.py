@@ -25,6 +25,8 @@ every call (as the fit does) the N x N work arrays are allocated once per fit.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor, wait
+
 import numpy as np
 from scipy.linalg import cho_solve, cholesky
 
@@ -133,16 +135,29 @@ def negative_log_posterior(
     pairs: tuple[np.ndarray, np.ndarray, np.ndarray],
     lam: float = 1.0,
     buffers: linalg.Buffers | None = None,
+    executor: Executor | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """The objective for fixed W (W-scaled poses Yw) and its gradients.
 
     ``pairs = (idx_in, idx_out, first)`` index the dynamics pairs and the sequences' first
     points. Returns the value (without the constant W terms), dL/dX, dL/dlog_beta and
     dL/dlog_alpha; the 1/theta priors add ``sum(log theta)``. An optimiser passes one
-    ``buffers`` to every call, so the N x N work arrays are allocated once.
+    ``buffers`` to every call, so the N x N work arrays are allocated once. With an
+    ``executor`` the dynamics term runs on it while this thread does the mapping term (the
+    two share nothing, and their LAPACK, BLAS, numpy and compiled calls release the GIL);
+    the arithmetic, and so the result, is the same either way.
     """
     buffers = buffers or linalg.Buffers()
-    fy, gXy, gb = mapping_term(X, Yw, log_beta, buffers.child("mapping"))
-    fx, gXx, ga = dynamics_term(X, *pairs, log_alpha, buffers.child("dynamics"))
+    args = (X, *pairs, log_alpha, buffers.child("dynamics"))
+    if executor is None:
+        fy, gXy, gb = mapping_term(X, Yw, log_beta, buffers.child("mapping"))
+        fx, gXx, ga = dynamics_term(*args)
+    else:
+        pending = executor.submit(dynamics_term, *args)
+        try:
+            fy, gXy, gb = mapping_term(X, Yw, log_beta, buffers.child("mapping"))
+        finally:
+            wait([pending])  # never leave it writing into the buffers after an error here
+        fx, gXx, ga = pending.result()
     value = fy + lam * fx + float(np.sum(log_beta) + np.sum(log_alpha))
     return value, gXy + lam * gXx, gb + 1.0, lam * ga + 1.0
