@@ -153,11 +153,13 @@ def test_compiled_contraction_never_compiles_at_call_time():
 def test_in_place_routines_refuse_arrays_they_cannot_address():
     """They hand raw addresses to LAPACK: anything but a Fortran-ordered float64 square (or
     an (n, k) Fortran panel) is refused before any call."""
-    K = np.eye(4)
+    K = np.eye(4, order="F")
     for bad in (np.eye(4)[:, :3], np.eye(4, dtype=np.float32), np.ones((4, 4))[::2, ::2]):
         with pytest.raises(ValueError, match="Fortran-ordered"):
             linalg.cholesky_lower_inplace(bad)
     with pytest.raises(ValueError, match="Fortran-ordered"):
-        linalg.lower_times_inplace(K, np.ones((4, 2)))  # C-ordered panel
+        linalg.lower_times_inplace(K, np.ones((4, 2)))  # a C-ordered panel
     with pytest.raises(ValueError, match="Fortran-ordered"):
-        linalg.rank_update_lower_inplace(K, np.ones((3, 2), order="F"), -1.0, 1.0)
+        linalg.rank_update_lower_inplace(K, np.ones((3, 2), order="F"), -1.0, 1.0)  # 3 rows
+    linalg.lower_times_inplace(K, B := np.ones((4, 2), order="F"))  # the good ones run
+    np.testing.assert_array_equal(B, np.ones((4, 2)))
