@@ -1,16 +1,20 @@
 """GPDM learning speed: our GPDM against GPy's GPLVM on the same poses, interleaved in one run.
 
 Both models get the same standardised poses (CMU 07_01 + 07_02 at 60 Hz, N = 323, D = 62), the
-same latent dimension (d = 3), the same BLAS threads (one: our fit always runs on one) and the
-same optimiser (scipy's L-BFGS-B; GPy supplies its GPLVM's objective and gradient, with its own
-kernel RBF + bias and PCA initialisation). Printed:
+same latent dimension (d = 3), the same threads and the same optimiser (scipy's L-BFGS-B; GPy
+supplies its GPLVM's objective and gradient, with its own kernel RBF + bias and PCA
+initialisation). "Threads" means cores either may use: with 1, both run every BLAS call on one
+thread; with 2, ours evaluates its mapping and dynamics terms side by side (``n_threads=2``,
+each BLAS call still on one thread) and GPy's BLAS gets 2 threads (GPy has nothing else to run
+in parallel). Printed:
 
-* the library versions;
-* **same budget**: both given the same L-BFGS iteration budget (ours 3 rounds of ``max_iter``,
-  the W weights solved between rounds; GPy one run), ours once with its default stall rule
-  (a round ends when the objective stops falling) and once with it off (the whole budget
-  spent); repeated ``--repeats`` times, the three fits alternating, wall-clock (min / median)
-  and CPU time (``time.process_time``, min) for each, per iteration, and the ratios;
+* the library versions, and the load average before and after (other jobs share the cores);
+* **same budget**, for each ``--threads`` setting: both given the same L-BFGS iteration budget
+  (ours 3 rounds of ``max_iter``, the W weights solved between rounds; GPy one run), ours once
+  with its default stall rule (a round ends when the objective stops falling) and once with it
+  off (the whole budget spent); repeated ``--repeats`` times, the fits alternating, wall-clock
+  (min / median) and CPU time (``time.process_time``, all threads, min) for each, per
+  iteration, and the ratios;
 * **own convergence**: ours with its default stall rule and a large budget; GPy with GPy's own
   L-BFGS-B defaults (paramz: ``fmin_l_bfgs_b`` factr 1e7, pgtol 1e-5, m = 10) and a large budget;
 * for every fit of ours, the iterations, whether the stall rule stopped it, the objective and
@@ -18,22 +22,26 @@ kernel RBF + bias and PCA initialisation). Printed:
   first latent point against the training poses (``SingleGPDM.reconstruction_error_mm``), also
   for 07_01 alone (the README's latent-space picture), with its spread over ``--seeds`` fits
   on the same poses plus 1e-6 standard deviations of seeded noise;
-* one objective-plus-gradient evaluation at N = 60 / 120 / 240 / 323 / 480 (min of 30);
+* one objective-plus-gradient evaluation at N = 60 / 120 / 240 / 323 / 480 (min of 30, one
+  thread), and at N = 323 the same with the two terms side by side;
 * the gesture v2 protocol's single GPDM (CMU 135_06 frames 1-720 at 60 Hz, the default fit of
   ``gpdmgraph train 135_06 --frames 1:720 --fps 60 --method gpdm``), unless ``--no-gesture``.
 
-    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 5] [--no-gesture]
+    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 5] [--threads 1 2] [--no-gesture]
                                     [--plot docs/gpdm_walk_latent.png]
 
+The objective's compiled part (``gp.contract``, numba) is loaded before anything is timed.
 GPy is imported here only (``pip install -e .[bench]``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy
@@ -73,15 +81,17 @@ def timed(run: Callable[[], object]) -> tuple[object, float, float]:
     return out, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def fit_ours(seqs: list[np.ndarray], max_iter: int, tol: float) -> GPDM:
-    return GPDM(latent_dim=3, max_iter=max_iter, n_rounds=BUDGET_ROUNDS, tol=tol, seed=0).fit(seqs)
+def fit_ours(seqs: list[np.ndarray], max_iter: int, tol: float, threads: int = 1) -> GPDM:
+    return GPDM(latent_dim=3, max_iter=max_iter, n_rounds=BUDGET_ROUNDS, tol=tol, seed=0,
+                n_threads=threads).fit(seqs)
 
 
-def fit_gpy(Ys: np.ndarray, options: dict) -> dict:
-    """GPy's GPLVM (d = 3) on standardised poses Ys by scipy's L-BFGS-B, one BLAS thread."""
+def fit_gpy(Ys: np.ndarray, options: dict, threads: int = 1) -> dict:
+    """GPy's GPLVM (d = 3) on standardised poses Ys by scipy's L-BFGS-B, ``threads`` BLAS
+    threads."""
     import GPy
 
-    with threadpool_limits(limits=1, user_api="blas"):
+    with threadpool_limits(limits=threads, user_api="blas"):
         model = GPy.models.GPLVM(Ys, 3)
         res = minimize(model._objective_grads, model.optimizer_array.copy(), jac=True,
                        method="L-BFGS-B", options=options)
@@ -100,15 +110,19 @@ def summary(times: list[float]) -> str:
     return f"min {min(times):.2f} s, median {np.median(times):.2f} s"
 
 
-def same_budget(spec, seqs, Ys, max_iter: int, repeats: int) -> None:
+def same_budget(spec, seqs, Ys, max_iter: int, repeats: int, threads: int) -> dict:
+    """Print the same-budget comparison; return each fit's wall-clock times."""
     budget = BUDGET_ROUNDS * max_iter
-    print(f"\nsame budget: at most {budget} L-BFGS iterations each, one BLAS thread, "
-          f"{repeats} repeats alternating")
+    how = ("one thread each (every BLAS call on one thread)" if threads == 1 else
+           f"{threads} threads each (ours: the two terms side by side, each BLAS call on one "
+           f"thread; GPy: {threads} BLAS threads)")
+    print(f"\nsame budget: at most {budget} L-BFGS iterations each, {how}, {repeats} repeats "
+          f"alternating; load average {load()}")
     options = {"maxiter": budget, "maxfun": 10 * budget, "ftol": 1e-12, "gtol": 1e-6,
                "maxcor": 20}
-    runs = {"ours": (lambda: fit_ours(seqs, max_iter, tol=GPDM().tol)),
-            "ours, stall rule off": (lambda: fit_ours(seqs, max_iter, tol=0.0)),
-            "GPy GPLVM": (lambda: fit_gpy(Ys, options))}
+    runs = {"ours": (lambda: fit_ours(seqs, max_iter, GPDM().tol, threads)),
+            "ours, stall rule off": (lambda: fit_ours(seqs, max_iter, 0.0, threads)),
+            "GPy GPLVM": (lambda: fit_gpy(Ys, options, threads))}
     walls: dict[str, list[float]] = {name: [] for name in runs}
     cpus: dict[str, list[float]] = {name: [] for name in runs}
     results: dict[str, object] = {}
@@ -131,6 +145,7 @@ def same_budget(spec, seqs, Ys, max_iter: int, repeats: int) -> None:
         print(f"  speed ratio GPy / {name}: {min(gpy_wall) / min(walls[name]):.2f}x (min wall), "
               f"{np.median(gpy_wall) / np.median(walls[name]):.2f}x (median wall), "
               f"{min(gpy_cpu) / min(cpus[name]):.2f}x (min CPU)")
+    return walls
 
 
 def spread_07_01(max_iter: int, seeds: int) -> None:
@@ -165,9 +180,12 @@ def own_convergence(spec, seqs, Ys) -> None:
           f"{gpy['nfev']} evaluations, objective {gpy['objective']:.1f}")
 
 
-def evaluation_ms(seqs: list[np.ndarray], repeats: int = 30) -> tuple[float, float]:
+def evaluation_ms(
+    seqs: list[np.ndarray], repeats: int = 30, executor: ThreadPoolExecutor | None = None
+) -> tuple[float, float]:
     """Min wall-clock and CPU milliseconds of one objective value with every gradient, at the
-    fit's initial point, with the fit's reused work arrays and one BLAS thread."""
+    fit's initial point, with the fit's reused work arrays and one BLAS thread (with an
+    ``executor``, the dynamics term on it beside the mapping term)."""
     Y = np.vstack(seqs)
     Ys = (Y - Y.mean(0)) / (Y.std(0) + 1e-12)
     X = _whitened_pca(Ys, 3)
@@ -177,7 +195,8 @@ def evaluation_ms(seqs: list[np.ndarray], repeats: int = 30) -> tuple[float, flo
     with threadpool_limits(limits=1, user_api="blas"):
         for _ in range(repeats + 1):
             _, wall, cpu = timed(lambda: objective.negative_log_posterior(
-                X, Ys, LOG_BETA_INIT, LOG_ALPHA_INIT, pairs, buffers=buffers))
+                X, Ys, LOG_BETA_INIT, LOG_ALPHA_INIT, pairs, buffers=buffers,
+                executor=executor))
             walls.append(wall)
             cpus.append(cpu)
     return min(walls[1:]) * 1e3, min(cpus[1:]) * 1e3
@@ -218,6 +237,11 @@ def plot_latent(path: str) -> None:
     print(f"wrote {path}")
 
 
+def load() -> str:
+    """The 1, 5 and 15 minute load averages (2 cores on the machine this was written on)."""
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def versions() -> str:
     import GPy
     import paramz
@@ -237,6 +261,9 @@ def main() -> None:
                         help="L-BFGS iterations per round of ours (budget: 3 rounds; default 100)")
     parser.add_argument("--seeds", type=int, default=5,
                         help="fits of 07_01 for the reconstruction error's spread (default 5)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], choices=[1, 2],
+                        help="same-budget comparisons to run: 1 (one thread each) and/or 2 "
+                             "(two each); default both")
     parser.add_argument("--no-gesture", action="store_true",
                         help="skip the 720-frame gesture v2 fit")
     parser.add_argument("--plot", help="also write the 07_01 latent trajectory picture here")
@@ -250,12 +277,20 @@ def main() -> None:
                        "pip install -e '.[bench]'\n")
 
     print(versions())
+    print(f"{os.cpu_count()} cores; load average (1 / 5 / 15 min) {load()}")
+    import gpdmgraph.gp.contract  # noqa: F401  (numba: compiled or loaded now, not while timed)
+
     spec, seqs = walking_poses(("07_01", "07_02"))
     Y = np.vstack(seqs)
     mean, scale = GPDM._standardisation(Y)  # exactly the poses our fit sees
     Ys = (Y - mean) / scale
     print(f"poses: CMU 07_01 + 07_02 at 60 Hz, N = {len(Y)}, D = {Y.shape[1]}, d = 3")
-    same_budget(spec, seqs, Ys, args.max_iter, args.repeats)
+    walls = {t: same_budget(spec, seqs, Ys, args.max_iter, args.repeats, t) for t in args.threads}
+    if len(walls) == 2:  # GPy's faster setting on two cores, whichever it is
+        gpy = min(min(walls[1]["GPy GPLVM"]), min(walls[2]["GPy GPLVM"]))
+        print(f"  ours with 2 threads against GPy's faster setting ({gpy:.2f} s min wall): "
+              f"{gpy / min(walls[2]['ours']):.2f}x (stall rule on), "
+              f"{gpy / min(walls[2]['ours, stall rule off']):.2f}x (off)")
     spread_07_01(args.max_iter, args.seeds)
     own_convergence(spec, seqs, Ys)
 
@@ -266,11 +301,16 @@ def main() -> None:
         part = seqs if n == len(Y) else [pool[:n]]
         wall, cpu = evaluation_ms(part)
         print(f"  N = {n}: {wall:.2f} ms wall, {cpu:.2f} ms CPU")
+    with ThreadPoolExecutor(max_workers=1) as executor:
+        wall, cpu = evaluation_ms(seqs, executor=executor)
+    print(f"  N = {len(Y)}, the two terms side by side (two threads): {wall:.2f} ms wall, "
+          f"{cpu:.2f} ms CPU (both threads)")
 
     if not args.no_gesture:
         gesture_fit()
     if args.plot:
         plot_latent(args.plot)
+    print(f"\nload average at the end (1 / 5 / 15 min): {load()}")
 
 
 if __name__ == "__main__":
