@@ -107,6 +107,22 @@ def _screen_point(session, point: np.ndarray, width: int, height: int) -> tuple[
     return (width / 2 + focal * local[0] / local[2], height / 2 + focal * local[1] / local[2])
 
 
+def _camera_settled(session, timeout_s: float = 10.0) -> None:
+    """Wait until the camera the tab reports has stayed put for half a second (the browser
+    animates camera moves; its reports follow the animation)."""
+    def pose() -> np.ndarray:
+        camera = session.client.camera
+        return np.concatenate([np.asarray(camera.position), np.asarray(camera.wxyz)])
+    deadline = time.monotonic() + timeout_s
+    last = pose()
+    while time.monotonic() < deadline:
+        time.sleep(0.5)
+        now = pose()
+        if np.allclose(now, last, atol=1e-4):
+            return
+        last = now
+
+
 def _tab(page, name: str) -> None:
     page.get_by_role("tab", name=name).click()
     page.mouse.move(200, 850)
@@ -177,8 +193,9 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             # the demo run opens whole: its capture (video, camera) and its model (trajectories)
             assert mine.scene.video is not None and mine.scene.camera is not None
             assert mine.scene.layout.from_model
-            time.sleep(1.5)
-            assert _canvas_spread(page) > 5.0, "the 3D canvas is blank"
+            # the software-WebGL client draws its first frames late on a loaded machine
+            assert _until(lambda: _canvas_spread(page) > 5.0, 30.0), "the 3D canvas is blank"
+            time.sleep(0.5)  # a frame that is still drawing makes the next comparison trivial
             shot0 = page.locator("canvas").first.screenshot()
             numbers0 = page.get_by_text("of 200").first.inner_text()
 
@@ -191,8 +208,8 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             _wait_text(page, "21 / 29")
             assert theirs.scene.frame == 0 and other.get_by_text("0 / 29").count() > 0
             assert page.get_by_text("of 200").first.inner_text() != numbers0
-            time.sleep(0.5)
-            assert page.locator("canvas").first.screenshot() != shot0
+            assert _until(lambda: page.locator("canvas").first.screenshot() != shot0, 20.0), \
+                "the 3D canvas did not change with the frame"
             # the address follows the cursor
             assert _until(lambda: "frame=21" in page.url), page.url
 
@@ -214,14 +231,20 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             page.get_by_role("button", name="latent", exact=True).click()
             assert _until(lambda: np.allclose(mine.client.camera.look_at,
                                               mine.scene.views["latent"].look_at, atol=1e-3))
-            time.sleep(1.5)  # the browser animates the camera move
             scene = mine.scene
             k = 0
             traj = scene.layout.trajectories[k]
             i = len(traj) // 2
             point = scene.islands.to_scene(np.array([k]), traj[i:i + 1])[0]
-            page.mouse.click(*_screen_point(mine, point, width, height))
-            assert _until(lambda: scene.picked is not None), "clicking the island picked nothing"
+            # the browser animates the camera move and reports where the camera is: click
+            # where the island is once that has settled; a click during a late animation
+            # misses, so click again where the camera now shows it (three tries)
+            for _ in range(3):
+                _camera_settled(mine)
+                page.mouse.click(*_screen_point(mine, point, width, height))
+                if _until(lambda: scene.picked is not None, 8.0):
+                    break
+            assert scene.picked is not None, "clicking the island picked nothing"
             assert scene.picked.space == k and scene.picked.markers is not None
             _wait_text(page, f"space {k},")
             page.mouse.move(200, 950)
@@ -240,7 +263,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             scene.clear_pick()
             _tab(page, "Filter")
             page.get_by_text("Start live filter").first.dispatch_event("click")
-            _wait_text(page, "stage init", 30)
+            _wait_text(page, "stage init", 120)  # may compile the likelihood kernels first
             for stage, says in (("likelihood", "the heaviest particle has"),
                                 ("resampling", "distinct particles survived"),
                                 ("inter_transition", "particles jumped")):
@@ -278,12 +301,13 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             assert _color_pixels(video, TRACKED_RGB) > 20, "no tracked outline over the video"
             error_plot = _plot(page, "15-marker error (mm)")
             error_plot.scroll_into_view_if_needed()
-            time.sleep(1.0)
+            assert _until(lambda: _color_pixels(_element_image(error_plot), TRACKED_RGB) > 40,
+                          20.0), "the error plot has no curve"
             curves = _element_image(error_plot)
-            assert _color_pixels(curves, TRACKED_RGB) > 40, "the error plot has no curve"
             assert _color_pixels(curves, COMPARE_RGB[0]) > 40, "no compared run's curve"
-            diff = _element_image(_plot(page, "difference per frame (mm, > 0: worse)"))
-            assert _color_pixels(diff, COMPARE_RGB[0]) > 40, "the difference plot is empty"
+            difference = _plot(page, "difference per frame (mm, > 0: worse)")
+            assert _until(lambda: _color_pixels(_element_image(difference), COMPARE_RGB[0]) > 40,
+                          20.0), "the difference plot is empty"
             page.mouse.move(200, 950)
             time.sleep(1.0)
             _hide_notifications(page)
@@ -303,10 +327,12 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             # the coach's full-window video: the video fills the window, the bodies over it
             page.get_by_text("Video full window").first.dispatch_event("click")
             assert _until(lambda: scene.full_window and scene.view_name == "camera")
-            time.sleep(2.0)
-            canvas = _element_image(page.locator("canvas").first)
-            assert canvas.std() > 20.0, "no video behind the bodies"
-            assert _color_pixels(canvas, TRACKED_RGB, tol=60) > 50, "no tracked body"
+            # the camera flies to the video and the video texture arrives: wait for both
+            assert _until(lambda: _element_image(page.locator("canvas").first).std() > 20.0,
+                          30.0), "no video behind the bodies"
+            assert _until(lambda: _color_pixels(_element_image(page.locator("canvas").first),
+                                                TRACKED_RGB, tol=60) > 50, 20.0), \
+                "no tracked body"
             _hide_notifications(page)
             page.screenshot(path=str(shots / "screenshot_coach.png"))
             page.get_by_text("Leave full window").first.dispatch_event("click")
@@ -322,13 +348,14 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             created = httpx.post(server.url + "api/annotations", json={
                 "run": run_id, "frame": 20, "frame_end": 26, "label": "turn", "note": ""})
             assert created.status_code in (200, 201), created.text
-            _wait_text(page, "turn ▸", 10)
-            _wait_text(page, "◂", 10)
-            time.sleep(0.5)
-            after = _element_image(slider_row)
-            assert after.shape == before.shape
-            assert np.abs(after.astype(int) - before).max(axis=2).astype(bool).sum() > 30, \
-                "the annotation marks drew nothing under the slider"
+            _wait_text(page, "turn ▸", 30)
+            _wait_text(page, "◂", 30)
+
+            def marks_drawn() -> bool:
+                after = _element_image(slider_row)
+                assert after.shape == before.shape
+                return np.abs(after.astype(int) - before).max(axis=2).astype(bool).sum() > 30
+            assert _until(marks_drawn, 20.0), "the annotation marks drew nothing under the slider"
             browser.close()
     finally:
         server.stop()
@@ -365,17 +392,24 @@ def test_recording_opens_offline_with_no_server(demo_data, tmp_path: Path) -> No
         page.goto(out.as_uri())
         page.locator("canvas").first.wait_for(timeout=20000)
         _dismiss_software_webgl_toast(page)
-        time.sleep(2.0)
-        frames = []
-        for _ in range(2):
+
+        def canvas() -> np.ndarray:
             png = page.locator("canvas").first.screenshot()
-            frames.append(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR))
+            return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+        # the recording loads and starts playing late on a loaded machine: wait for the body,
+        # then for a later frame that differs from it
+        first = canvas()
+        deadline = time.monotonic() + 30.0
+        while _orange_pixels(first) <= 300 and time.monotonic() < deadline:
             time.sleep(0.25)
+            first = canvas()
+        body = _orange_pixels(first) > 300
+        plays = _until(lambda: np.abs(first.astype(int) - canvas()).mean() > 0.05, 15.0)
         browser.close()
     assert remote == [], f"the recording asked the network for {remote[:3]}"
-    assert frames[0].std() > 5.0, "the recording's canvas is blank"
-    assert _orange_pixels(frames[0]) > 300, "no tracked (orange) body in the recording"
-    assert np.abs(frames[0].astype(int) - frames[1]).mean() > 0.05, "the recording does not play"
+    assert first.std() > 5.0, "the recording's canvas is blank"
+    assert body, f"no tracked (orange) body in the recording ({_orange_pixels(first)} pixels)"
+    assert plays, "the recording does not play"
 
 
 def _orange_pixels(bgr: np.ndarray) -> int:

@@ -54,6 +54,9 @@ def _live(page) -> None:
     page.wait_for_function("document.body.dataset.live === 'open'", timeout=30_000)
 
 
+LIVE_MS = 30_000
+"""How long a change may take to reach an open page (the run watcher looks every second; a
+loaded machine delays everything)."""
 JOB_TIMEOUT_MS = 180_000
 """A job's first tracking compiles the likelihood kernels: minutes on a loaded machine."""
 
@@ -127,6 +130,7 @@ def test_a_job_form_refuses_a_bad_value_then_links_the_finished_run(server, brow
                                                                     demo_data) -> None:
     page = browser.new_page(viewport={"width": 1200, "height": 900})
     page.goto(server.url + "jobs?kind=render")
+    _live(page)
     page.locator("#start[data-kind=render]").wait_for()
     page.get_by_role("tab", name="Track a capture").click()
     page.locator("#start[data-kind=track]").wait_for()
@@ -203,20 +207,20 @@ def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data
     mine.locator("#frame").fill("7")
     mine.locator("#label").fill("left heel strike")
     mine.get_by_role("button", name="Add").click()
-    theirs.locator("#annotations td input[value='left heel strike']").wait_for(timeout=10_000)
+    theirs.locator("#annotations td input[value='left heel strike']").wait_for(timeout=LIVE_MS)
     # one made by the 3D scene (it writes to the store directly) shows in both
     server.store.add({"run": demo_data.run_id, "frame": 9, "label": "from the scene"})
     for page in (mine, theirs):
-        page.locator("#annotations td input[value='from the scene']").wait_for(timeout=10_000)
+        page.locator("#annotations td input[value='from the scene']").wait_for(timeout=LIVE_MS)
 
     # a run file that appears in the data folder shows on the runs page
     shutil.copy(data_dir / "demo/walking-graph.run.npz", data_dir / "demo/copy.run.npz")
-    runs.locator("#runs tr", has_text="demo--copy").wait_for(timeout=10_000)
+    runs.locator("#runs tr", has_text="demo--copy").wait_for(timeout=LIVE_MS)
 
     # a job started elsewhere shows on the jobs page, then its end
     started = server.jobs.start("overlay", {"run": demo_data.run_id})
     row = jobs.locator(f"#job-{started.id}")
-    row.wait_for(timeout=10_000)
+    row.wait_for(timeout=LIVE_MS)
     _wait_for_job(jobs.locator(f"#job-{started.id}[data-state=done]"), server)
     assert "download video" in row.inner_text()
     context.close()
@@ -325,7 +329,7 @@ def test_a_runs_listing_overtaken_by_a_later_one_is_dropped(server, browser, dat
         older = held[0].fetch().json()
         shutil.copy(data_dir / "demo/walking-graph.run.npz", copy)
         page.evaluate("() => loadRuns()")
-        page.locator("#runs tr", has_text="demo--later").wait_for(timeout=10_000)
+        page.locator("#runs tr", has_text="demo--later").wait_for(timeout=LIVE_MS)
         held[0].fulfill(status=200, content_type="application/json", body=json.dumps(older))
         page.evaluate("() => window.older")
         assert all(run["id"] != "demo--later" for run in older)
