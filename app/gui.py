@@ -9,7 +9,8 @@ the app do not move each other's cursor. At the top: the run, the camera framing
   step-through of the filter;
 * **Coach** (:mod:`app.panels.coach`): joint angles, the 2D overlay, the error over time, the
   overlay video export;
-* **Notes** (:mod:`app.panels.notes`): annotations.
+* **Notes** (:mod:`app.panels.notes`): annotations;
+* **Jobs** (:mod:`app.panels.jobs`): the background jobs, whoever started them, as they run.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from app.panels import Context, ExportStarter
 from app.panels.coach import CoachPanel
 from app.panels.compare import ComparePanel
 from app.panels.filter import FilterPanel
+from app.panels.jobs import JobsPanel
 from app.panels.latent import LatentPanel
 from app.panels.link import LinkPanel, LinkState
 from app.panels.notes import NotesPanel
@@ -82,6 +84,8 @@ class Gui:
             self.coach = CoachPanel(self.ctx)
         with tabs.add_tab("Notes"):
             self.notes = NotesPanel(self.ctx, self.playback)
+        with tabs.add_tab("Jobs"):
+            self.jobs = JobsPanel(self.ctx)
         self.panels = (self.latent, self.filter, self.coach, self.notes)
         self._frame_handlers = (self.latent.on_frame, self.filter.on_frame, self.coach.on_frame)
         self.view.on_click(lambda event: scene.set_view(event.target.value))
@@ -91,10 +95,12 @@ class Gui:
             self.select_run(run_ids[0])
         self.link.start()
         self._run_ids = tuple(registry.run_ids())
-        self._changed = {"annotations": threading.Event(), "runs": threading.Event()}
+        self._changed = {topic: threading.Event() for topic in ("annotations", "runs", "jobs")}
         self._unsubscribe = None
         if events is not None:
             self._unsubscribe = events.subscribe(self._event)
+        self.jobs.reload()  # after subscribing: a job changed in between arrives either way
+        self.jobs.refresh()
         if hasattr(target, "client_id"):
             threading.Thread(target=self._watch, args=(events is not None,),
                              name="gpdmgraph-watch", daemon=True).start()
@@ -154,13 +160,15 @@ class Gui:
 
     def _event(self, event) -> None:
         """An event of the app's hub (:mod:`app.events`), on the publisher's thread: only
-        flag it; the watcher redraws."""
+        flag it (and keep a job's copy); the watcher redraws."""
+        if event.topic == "jobs" and not self.jobs.take(event.data):
+            return
         if event.topic in self._changed:
             self._changed[event.topic].set()
 
     def _watch(self, pushed: bool) -> None:
         """Keep the open tab current: new or removed runs in the run list, annotations made
-        elsewhere on the timeline. With the app's event hub, within
+        elsewhere on the timeline, the jobs' progress. With the app's event hub, within
         :data:`PUSHED_WITHIN_S` of an event; without one (a script's server), polled every
         :data:`WATCH_EVERY_S` (a listing of the data folder and one SQLite query)."""
         while not self.ctx.stop.wait(PUSHED_WITHIN_S if pushed else WATCH_EVERY_S):
@@ -169,8 +177,12 @@ class Gui:
                     self.refresh_runs()
                 if not pushed or self._take("annotations"):
                     self.notes.refresh_if_changed()
+                if not pushed:
+                    self.jobs.reload()
+                if not pushed or self._take("jobs"):
+                    self.jobs.refresh()
             except Exception:  # a failed refresh is logged and retried at the next one
-                log.exception("refreshing the runs and annotations failed")
+                log.exception("refreshing the runs, annotations and jobs failed")
 
     def _take(self, topic: str) -> bool:
         flag = self._changed[topic]

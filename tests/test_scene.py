@@ -402,3 +402,73 @@ def test_annotations_and_runs_made_elsewhere_reach_an_open_tab(scene: SceneView,
         assert gui.refresh_runs() is True and "runs--zz-copy" not in gui.run_select.options
     finally:
         gui.close()
+
+
+def test_the_jobs_tab_follows_every_job_from_the_event_feed(scene: SceneView,
+                                                            tmp_path: Path) -> None:
+    """A job started elsewhere shows in an open tab's Jobs tab with its progress and end: a
+    tracking run links to the run, a failure says why in one line (escaped); a copy older than
+    the one shown (a late listing, a replayed event) never sets a job back."""
+    from pydantic import BaseModel
+
+    from app.events import EventHub, connect
+    from app.jobs import JobKind, JobManager
+    from app.panels.jobs import jobs_table, keep_newer
+
+    class Steps(BaseModel):
+        steps: int = 3
+        fail: bool = False
+
+    def work(params: Steps, report) -> dict:
+        for i in range(params.steps):
+            report(i / params.steps, f"step {i + 1}/{params.steps}")
+        if params.fail:
+            from gpdmgraph.errors import InputError
+            raise InputError("models/<bad>.npz: cannot read model file\nsecond line")
+        return {"run": RUN_ID, "url": f"http://127.0.0.1:8000/?run={RUN_ID}"}
+
+    store = AnnotationStore(tmp_path / "a.sqlite")
+    hub = EventHub()
+    jobs = JobManager({"work": JobKind("Work", Steps, work)}, progress_interval_s=0.0)
+    connect(hub, store, jobs)
+    earlier = jobs.start("work", {"steps": 1})
+    jobs.wait(earlier.id, 10)
+    gui = Gui(scene.target, scene, scene.registry, store, jobs=jobs, events=hub,
+              api_url="http://127.0.0.1:8000/")
+    try:
+        # the tab opens on what already ran (a listing), then follows the feed
+        assert f'data-job="{earlier.id}" data-state="done"' in gui.jobs.table.content
+        assert gui._take("jobs") is False
+        done = jobs.start("work", {"steps": 3})
+        jobs.wait(done.id, 10)
+        assert gui._take("jobs") and gui.jobs.refresh()
+        shown = gui.jobs.table.content
+        assert f'data-job="{done.id}" data-state="done"' in shown
+        assert f'href="?run={RUN_ID}"' in shown and "100%" in shown
+        failed = jobs.start("work", {"fail": True})
+        jobs.wait(failed.id, 10)
+        assert gui._take("jobs") and gui.jobs.refresh()
+        shown = gui.jobs.table.content
+        assert f'data-job="{failed.id}" data-state="failed"' in shown
+        assert "models/&lt;bad&gt;.npz: cannot read model file second line" in shown
+        assert "<bad>" not in shown
+        # an old copy (the job queued) arriving now changes nothing
+        stale = {**jobs.snapshot(failed.id), "state": "queued", "revision": 1}
+        hub.publish("jobs", "queued", stale)
+        assert gui._take("jobs") is False and gui.jobs.refresh() is False
+        assert f'data-job="{failed.id}" data-state="failed"' in gui.jobs.table.content
+    finally:
+        gui.close()
+        jobs.shutdown()
+    copies: dict[str, dict] = {}
+    assert keep_newer(copies, {"id": "a", "revision": 4, "state": "done"})
+    assert not keep_newer(copies, {"id": "a", "revision": 4, "state": "running"})
+    assert not keep_newer(copies, {"id": "a", "revision": 2, "state": "running"})
+    assert copies["a"]["state"] == "done"
+    many = [{"id": f"j{i}", "kind": "work", "state": "done", "progress": 1.0, "message": "",
+             "result": None, "error": None, "created": float(i), "revision": 1}
+            for i in range(12)]
+    table = jobs_table(many, "http://127.0.0.1:8000/", shown=8)
+    assert table.count("data-job=") == 8 and 'data-job="j11"' in table
+    assert 'data-job="j3"' not in table and "4 more on the" in table
+    assert 'href="http://127.0.0.1:8000/jobs"' in jobs_table([], "http://127.0.0.1:8000/")

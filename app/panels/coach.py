@@ -201,15 +201,15 @@ class CoachPanel:
 
     def _watch_export(self, job_id: str, run_id: str) -> None:
         while not self.ctx.stop.is_set():
-            job = self.ctx.jobs.get(job_id)
-            self.export_bar.value = 100.0 * job.progress
-            self.export_status.content = job.message
-            if job.state not in ("queued", "running"):
+            job = self.ctx.jobs.snapshot(job_id)  # whole: never a state without its result
+            self.export_bar.value = 100.0 * job["progress"]
+            self.export_status.content = job["message"]
+            if job["state"] not in ("queued", "running"):
                 break
             time.sleep(0.2)
         self.export.disabled = False
         self.export_bar.visible = False
-        if job.state == "done":
-            self.export_status.content = f"[download the overlay MP4]({job.result['url']})"
+        if job["state"] == "done":
+            self.export_status.content = f"[download the overlay MP4]({job['result']['url']})"
         else:
-            self.export_status.content = f"**export {job.state}**: {job.error}"
+            self.export_status.content = f"**export {job['state']}**: {job['error']}"
