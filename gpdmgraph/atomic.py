@@ -23,10 +23,12 @@ FILE_MODE = 0o644
 
 
 @contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
+def atomic_path(path: str | Path, replace: bool = True) -> Iterator[Path]:
     """A temporary path in ``path``'s folder, with the same suffix (OpenCV and matplotlib pick
     the format by it); renamed onto ``path`` when the block ends without an error, else
-    deleted."""
+    deleted. With ``replace=False`` an existing ``path`` is never replaced, even one that
+    appeared while the block ran: FileExistsError then, and the temporary file is deleted (a
+    hard link puts the file in place only if the name is free, in one step)."""
     path = Path(path)
     fd, name = tempfile.mkstemp(prefix=f".{path.name}-", suffix=path.suffix, dir=path.parent)
     os.close(fd)
@@ -34,7 +36,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         yield tmp
         os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, path)
+        if replace:
+            os.replace(tmp, path)
+        else:
+            os.link(tmp, path)  # FileExistsError when the name is taken
     finally:
         tmp.unlink(missing_ok=True)
 

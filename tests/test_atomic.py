@@ -23,3 +23,17 @@ def test_npz_without_an_npz_suffix_is_written_where_asked(tmp_path):
         assert data["a"].tolist() == [0, 1, 2]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.bin"]
     assert target.stat().st_mode & 0o777 == 0o644
+
+
+def test_a_write_that_must_not_replace_keeps_a_file_that_appeared_meanwhile(tmp_path):
+    target = tmp_path / "walk.bvh"
+    with pytest.raises(FileExistsError), atomic_path(target, replace=False) as tmp:
+        tmp.write_text("mine")
+        target.write_text("another writer's, finished first")
+    assert target.read_text() == "another writer's, finished first"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.bvh"]
+    fresh = tmp_path / "new.bvh"
+    with atomic_path(fresh, replace=False) as tmp:
+        tmp.write_text("mine")
+    assert fresh.read_text() == "mine" and fresh.stat().st_mode & 0o777 == 0o644
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["new.bvh", "walk.bvh"]

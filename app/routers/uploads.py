@@ -21,9 +21,13 @@ UPLOAD_KINDS = {"video": (".mp4", ".avi", ".mov"), "mocap": (".amc", ".asf", ".b
 @router.post("", status_code=201)
 async def upload(state: State, request: Request, file: UploadFile,
                  dest: str = Query(..., description="folder inside the data folder"),
-                 kind: Literal["video", "mocap", "camera", "image"] = "video") -> dict:
+                 kind: Literal["video", "mocap", "camera", "image"] = "video",
+                 overwrite: bool = Query(False, description="replace a file of that name "
+                                                            "(never one in use)")) -> dict:
     """Store a file (a capture bundle's video, a mocap file, ...) in a folder of the data
-    folder; refused with 413 over the size limit (nothing is kept then)."""
+    folder; refused with 413 over the size limit (nothing is kept then), with 409 when a file
+    of that name exists and ``overwrite`` is not set, or when the file is in use (the
+    annotation database, a bundle or model of a run), overwrite or not."""
     limit = state.upload_limit_bytes
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
@@ -41,12 +45,22 @@ async def upload(state: State, request: Request, file: UploadFile,
     why = OutputGuard(state.data_dir, state.registry, state.store.path).reason(target)
     if why is not None:  # never replace the database or a file a run's bundle or model is
         raise HTTPException(409, f"{name} {why}; upload it under another name or folder")
+    exists = HTTPException(409, f"{name} exists in {dest[:80]!r}; upload it under another "
+                                "name, or set overwrite=true to replace it")
+    if target.is_dir():
+        raise HTTPException(409, f"{name} is a folder in {dest[:80]!r}, not a file")
+    if target.exists() and not overwrite:
+        raise exists
     folder.mkdir(parents=True, exist_ok=True)
     size = 0
-    with atomic_path(target) as tmp, open(tmp, "wb") as handle:
-        while chunk := await file.read(1 << 20):
-            size += len(chunk)
-            if size > limit:
-                raise HTTPException(413, f"upload is larger than the limit of {limit} bytes")
-            handle.write(chunk)
+    try:
+        with atomic_path(target, replace=overwrite) as tmp, open(tmp, "wb") as handle:
+            while chunk := await file.read(1 << 20):
+                size += len(chunk)
+                if size > limit:
+                    raise HTTPException(413, f"upload is larger than the limit of {limit} "
+                                             "bytes")
+                handle.write(chunk)
+    except FileExistsError:  # another upload of that name finished first: it stays
+        raise exists from None
     return {"path": target.relative_to(state.data_dir).as_posix(), "bytes": size}
