@@ -338,3 +338,35 @@ def test_a_runs_listing_overtaken_by_a_later_one_is_dropped(server, browser, dat
         page.unroute("**/api/runs")
         page.close()
         copy.unlink()
+
+
+def test_the_scene_jobs_tab_shows_a_job_started_elsewhere(server, browser, demo_data) -> None:
+    """A job started elsewhere (here: by the server, as the jobs page or a script would) shows
+    in an open scene's Jobs tab while it runs and when it ends, with its download link; the
+    finished job's progress bar is drawn in the done colour (pixels, not only the DOM)."""
+    import cv2
+    import numpy as np
+
+    from app.panels.jobs import STATE_RGB
+
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    page.goto(f"{server.scene_url}?run={demo_data.run_id}&tab=Jobs")
+    page.get_by_role("tab", name="Jobs").wait_for(timeout=60_000)
+    page.wait_for_function("""() => [...document.querySelectorAll('[role=tab]')].some(
+        (t) => t.textContent.trim() === 'Jobs' && t.getAttribute('aria-selected') === 'true')""",
+                           timeout=60_000)
+    page.get_by_text("jobs page").first.wait_for(timeout=LIVE_MS)  # the tab's table is there
+    started = server.jobs.start("overlay", {"run": demo_data.run_id, "overwrite": True})
+    row = page.locator(f"tr[data-job='{started.id}']")
+    row.wait_for(timeout=LIVE_MS)
+    _wait_for_job(page.locator(f"tr[data-job='{started.id}'][data-state=done]"), server)
+    table = row.locator("xpath=ancestor::table[1]")
+    link = table.get_by_role("link", name="download video").first
+    href = link.get_attribute("href")
+    assert urlsplit(href).netloc == urlsplit(server.url).netloc, href
+    done = tuple(int(STATE_RGB["done"][i:i + 2], 16) for i in (1, 3, 5))
+    png = row.screenshot()
+    image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    near = np.abs(image - np.array(done[::-1])).max(axis=2) <= 30
+    assert near.sum() > 200, f"the done bar is not drawn ({near.sum()} pixels of its colour)"
+    page.close()

@@ -24,7 +24,7 @@ from urllib.parse import parse_qs, urlencode, urlsplit
 from app.panels import Context, run_javascript
 
 WRITE_EVERY_S = 0.3
-TABS = ("Latent", "Filter", "Coach", "Notes")
+TABS = ("Latent", "Filter", "Coach", "Notes", "Jobs")
 STATE_KEYS = ("run", "frame", "view", "compare")
 
 
