@@ -3,7 +3,8 @@
 Each command module exposes ``register(subparsers)``; it adds its parser and sets
 ``func(args) -> dict | None``. A returned dict is the command's result: printed as one JSON
 object with ``--json``, else as readable lines. Bad input (:class:`InputError`) prints one line
-on stderr and exits with status 2, never a traceback.
+on stderr and exits with status 2, never a traceback. Folders above ``--out`` that do not exist
+are made (one line on stderr says so) and removed again when the command fails.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from gpdmgraph import __version__
-from gpdmgraph.cli.checks import check_arguments
+from gpdmgraph.cli.checks import check_arguments, make_folders, remove_empty
 from gpdmgraph.cli.output import emit
 from gpdmgraph.errors import InputError
 
@@ -72,17 +73,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    made: list = []
     try:
-        check_arguments(args)
+        made = make_folders(check_arguments(args))
         result = args.func(args)
         if result is not None:
             emit(result, as_json=getattr(args, "json", False))
     except InputError as exc:
+        remove_empty(made)
         print(f"gpdmgraph {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        remove_empty(made)
         print(f"gpdmgraph {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BaseException:
+        remove_empty(made)
+        raise
+    if made:
+        print(f"gpdmgraph {args.command}: made folder {made[0]} for --out (it did not exist)",
+              file=sys.stderr)
     return 0
 
 

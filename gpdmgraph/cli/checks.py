@@ -69,8 +69,9 @@ def flag_name(dest: str) -> str:
     return "--" + dest.replace("_", "-")
 
 
-def check_arguments(args: argparse.Namespace) -> None:
-    """Check every option of a parsed command line; raises InputError naming the flag."""
+def check_arguments(args: argparse.Namespace) -> list[Path]:
+    """Check every option of a parsed command line; raises InputError naming the flag.
+    Returns the folders ``--out`` needs that do not exist yet (see :func:`check_output`)."""
     for dest, value in sorted(vars(args).items()):
         if value is None or callable(value) or dest in ("command", "experiment"):
             continue
@@ -90,13 +91,15 @@ def check_arguments(args: argparse.Namespace) -> None:
                 check_text(item, flag, max_len=4096)
     out = getattr(args, "out", None)
     if isinstance(out, str):
-        check_output(Path(out), OUTPUT_KINDS.get(args.command, "file"))
+        return check_output(Path(out), OUTPUT_KINDS.get(args.command, "file"))
+    return []
 
 
-def check_output(path: Path, kind: str) -> None:
+def check_output(path: Path, kind: str) -> list[Path]:
     """``--out`` can be written: not a folder when a file is made (nor a file when a folder
-    is), and the nearest existing folder above it is a folder we may write in (missing folders
-    are made by the command)."""
+    is), and the nearest existing folder above it is a folder we may write in. Returns the
+    folders above ``--out`` that do not exist yet, outermost first: the command makes them
+    (:func:`make_folders`), says so, and removes them again if it fails."""
     if kind == "file" and path.is_dir():
         raise InputError("--out names a folder; give a file name", path)
     if kind == "folder" and path.exists() and not path.is_dir():
@@ -110,5 +113,33 @@ def check_output(path: Path, kind: str) -> None:
         raise InputError(f"--out cannot be made: {parent} is a file, not a folder", path)
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"--out cannot be written: no permission in folder {parent}", path)
-    if kind == "file":
-        path.parent.mkdir(parents=True, exist_ok=True)
+    missing = []
+    folder = path.absolute().parent
+    while not folder.exists():
+        missing.append(folder)
+        folder = folder.parent
+    return missing[::-1]
+
+
+def make_folders(folders: list[Path]) -> list[Path]:
+    """Make ``folders`` (outermost first); returns those made here."""
+    made = []
+    for folder in folders:
+        try:
+            folder.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise InputError(f"--out: cannot make folder {folder}: {exc.strerror}") from None
+        made.append(folder)
+    return made
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove ``folders`` that are still empty, innermost first (a failed command leaves no
+    folder it made behind)."""
+    for folder in reversed(folders):
+        try:
+            folder.rmdir()
+        except OSError:  # something was written there after all: keep it
+            return

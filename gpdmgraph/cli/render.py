@@ -24,7 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--azimuth", type=float, default=30.0, metavar="DEG",
                         help="camera direction against the path: 0 a side view, 90 looking along "
                              "the path (default 30, the subject crossing the view diagonally)")
-    parser.add_argument("--out", metavar="BUNDLE", required=True, help="bundle folder to write")
+    parser.add_argument("--out", metavar="BUNDLE", required=True,
+                        help="bundle folder to write; missing folders above it are made (and "
+                             "said so)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 

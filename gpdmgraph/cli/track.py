@@ -48,7 +48,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--init-pose", metavar="JSON",
                         help='initial pose {"pose": [...], "ground": [x, z], "heading": rad}')
     parser.add_argument("--out", metavar="RUN", required=True,
-                        help="run name: writes RUN.run.npz and RUN.run.json")
+                        help="run name: writes RUN.run.npz and RUN.run.json; missing folders "
+                             "above it are made (and said so)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 

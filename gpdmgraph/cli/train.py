@@ -63,7 +63,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help=f"L-BFGS iterations per round (default {seg.max_iter} per segment "
                              "for graph, 100 for gpdm)")
     parser.add_argument("--out", required=True, metavar="MODEL",
-                        help=f"model file to write (conventionally *{SUFFIX})")
+                        help=f"model file to write (conventionally *{SUFFIX}); missing folders "
+                             "above it are made (and said so)")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 

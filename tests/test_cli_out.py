@@ -1,0 +1,38 @@
+"""``--out`` in a folder that does not exist: the command makes the missing folders and says
+so in one line on stderr; when it fails, it leaves none of them behind; ``--help`` says so."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gpdmgraph.cli import build_parser, main
+
+
+def test_missing_folders_above_out_are_made_and_said(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "captures" / "walks" / "b"
+    assert main(["render", "07_05", "--frames", "1:3", "--out", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"gpdmgraph render: made folder {tmp_path / 'captures'} for --out "
+                   "(it did not exist)"]
+    assert (out / "camera.json").is_file() and (out / "video.mp4").is_file()
+    # the folders exist now: nothing more to say
+    assert main(["render", "07_05", "--frames", "1:3", "--out", str(out.with_name("c"))]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_a_failed_command_leaves_no_folder_it_made(tmp_path: Path, capsys) -> None:
+    missing = tmp_path / "nope.bvh"
+    status = main(["train", str(missing), "--method", "gpdm", "--out",
+                   str(tmp_path / "models" / "new" / "m.gpdmgraph.npz")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "nope.bvh" in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["train", "track", "render"])
+def test_help_says_missing_folders_are_made(command: str) -> None:
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices[command]
+    out = next(a for a in sub._actions if "--out" in a.option_strings)
+    assert "missing folders above it are made" in out.help
