@@ -23,6 +23,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
 
+from gpdmgraph.track.run import run_paths
+
 if TYPE_CHECKING:
     from app.jobs import JobManager
     from app.runs import Registry
@@ -132,13 +134,20 @@ class RunWatcher:
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
 
-    def _snapshot(self) -> dict[str, float]:
+    def _snapshot(self) -> dict[str, tuple[float, float]]:
+        """Run id -> (its .run.npz's time, its .run.json's, -1 when missing): a summary file
+        that appears or changes later (a save's second step) is a change of the run too."""
         out = {}
         for run_id, path in self.registry.run_files().items():
             try:
-                out[run_id] = path.stat().st_mtime
+                npz = path.stat().st_mtime
             except OSError:  # removed between listing and stat
                 continue
+            try:
+                summary = run_paths(path)[1].stat().st_mtime
+            except OSError:
+                summary = -1.0
+            out[run_id] = (npz, summary)
         return out
 
     def check(self) -> Event | None:

@@ -11,6 +11,7 @@ does not resolve inside the data folder.
 
 from __future__ import annotations
 
+import json
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,10 +22,12 @@ import numpy as np
 from app.index import DataIndex
 from gpdmgraph.errors import BundleError, InputError
 from gpdmgraph.track.filter import STAGES
-from gpdmgraph.track.run import TrackingRun
+from gpdmgraph.track.run import TrackingRun, run_paths
 from gpdmgraph.validate import check_text
 
 RUN_SUFFIX = ".run.npz"
+PAIRED_KEYS = ("method", "frames", "particles", "seed", "seconds", "fps", "mean_ess")
+"""What a run's ``.run.json`` says that its ``.run.npz`` determines: they must agree."""
 MODEL_SUFFIX = ".gpdmgraph.npz"
 MOCAP_SUFFIXES = (".amc", ".bvh")
 
@@ -62,6 +65,7 @@ class RunData:
     model_path: Path | None
     mtime: float = -1.0
     error_mm: np.ndarray | None = field(init=False)
+    _pair: tuple[object, str | None] = field(init=False, default=("unread", None), repr=False)
 
     def __post_init__(self) -> None:
         self.error_mm = self.arrays.get("error_mm")
@@ -103,7 +107,22 @@ class RunData:
             "mean_ess": float(np.mean(self.arrays["ess"])),
             "seconds": float(np.sum(self.arrays["stage_seconds"])),
             "stages": list(STAGES),
+            "warning": self.pair_warning(),
         }
+
+    def pair_warning(self) -> str | None:
+        """Why this run's ``.run.json`` does not go with its ``.run.npz`` (each is written
+        atomically, but not both in one step: a crash between the two, or a copy of one file,
+        leaves it missing or another run's), or None when it does. The run itself (its
+        ``.run.npz``) is whole either way. Read again whenever the ``.run.json`` changed."""
+        summary = run_paths(self.path)[1]
+        try:
+            stamp = (summary.stat().st_mtime_ns, summary.stat().st_size)
+        except OSError:
+            stamp = None
+        if self._pair[0] != stamp:
+            self._pair = (stamp, _pair_problem(summary, self))
+        return self._pair[1]
 
     def check_frame(self, t: int) -> None:
         if not 0 <= t < self.n_frames:
@@ -400,6 +419,25 @@ def model_header(path: Path) -> dict:
                              path) from None
     return {"method": header.get("method"), "spaces": header.get("n_spaces"),
             "version": header.get("version")}
+
+
+def _pair_problem(summary: Path, run: RunData) -> str | None:
+    """What is wrong with ``summary`` (the run's ``.run.json``) as the pair of its run."""
+    npz = run.path.name
+    if not summary.is_file():
+        return (f"{summary.name} is missing (the run was cut short while it was saved, or only "
+                f"{npz} was copied); {npz} itself is whole: its numbers here are right")
+    try:
+        saved = json.loads(summary.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return f"{summary.name} cannot be read ({type(exc).__name__}); {npz} itself is whole"
+    expected = TrackingRun(run.header, run.arrays).summary()
+    differ = [k for k in PAIRED_KEYS if not isinstance(saved, dict) or saved.get(k) != expected[k]]
+    if differ:
+        return (f"{summary.name} is not the summary of {npz} ({', '.join(differ)} differ): it "
+                f"was left by an earlier run of that name (a save cut short); the numbers here "
+                f"are {npz}'s")
+    return None
 
 
 def _mtime(path: Path) -> float:

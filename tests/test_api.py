@@ -421,6 +421,40 @@ def _demo_client(data_dir: Path, tmp_path: Path) -> TestClient:
     return TestClient(create_app(state), base_url="http://127.0.0.1")
 
 
+def test_a_run_whose_summary_file_is_missing_or_another_runs_says_so(
+        client: TestClient, data_dir: Path) -> None:
+    """A crash between a run's two writes (the .run.npz, then the .run.json) leaves the pair
+    half-written: the run is still served (its .run.npz is whole) and says what is wrong, and
+    the run watcher notices the .run.json that appears or changes later."""
+    hub = EventHub()
+    watcher = RunWatcher(Registry(data_dir), hub)
+    source = data_dir / "runs/small.run.npz"
+    npz, summary = data_dir / "runs/half.run.npz", data_dir / "runs/half.run.json"
+    shutil.copy(source, npz)
+    try:
+        assert watcher.check().data["added"] == ["runs--half"]
+
+        def warning() -> str | None:
+            (entry,) = [r for r in client.get("/api/runs").json() if r["id"] == "runs--half"]
+            assert entry.get("error") is None and entry["frames"] == FRAMES
+            return entry["warning"]
+        assert "half.run.json is missing" in warning()
+        assert client.get("/api/runs/runs--half/frames/3").status_code == 200
+        good = json.loads((data_dir / "runs/small.run.json").read_text())
+        summary.write_text(json.dumps({**good, "seed": good["seed"] + 1, "seconds": 0.5}))
+        assert watcher.check().data["changed"] == ["runs--half"]
+        said = warning()
+        assert "half.run.json is not the summary of half.run.npz (seed, seconds differ)" in said
+        summary.write_bytes(b"\x89PNG\x00")
+        assert "half.run.json cannot be read" in warning()
+        shutil.copy(data_dir / "runs/small.run.json", summary)
+        assert warning() is None
+        assert client.get(f"/api/runs/{RUN_ID}").json()["warning"] is None
+    finally:
+        npz.unlink()
+        summary.unlink(missing_ok=True)
+
+
 def test_the_demo_run_opens_with_its_capture_and_model(demo_data, tmp_path: Path) -> None:
     stored = json.loads(str(np.load(demo_data.run_file)["header"]))
     assert (stored["bundle"], stored["model"], stored["paths"]) == (
