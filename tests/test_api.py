@@ -35,6 +35,7 @@ from gpdmgraph.graph.io import save_model
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.track.filter import STAGES
+from gpdmgraph.track.run import TrackingRun
 
 FRAMES, PARTICLES = 30, 200
 RUN_ID = "runs--small"
@@ -318,7 +319,8 @@ def test_a_bad_job_parameter_is_refused_before_the_job_starts(
 
 def test_job_outputs_are_never_overwritten_unless_asked(client: TestClient,
                                                         data_dir: Path) -> None:
-    original = (data_dir / "runs/small.run.npz").read_bytes()
+    original = {suffix: (data_dir / f"runs/small{suffix}").read_bytes()
+                for suffix in (".run.npz", ".run.json")}
     first = client.post("/api/jobs", json={"kind": "track", "params": GOOD_TRACK}).json()
     second = client.post("/api/jobs", json={"kind": "track", "params": GOOD_TRACK}).json()
     assert first["params"]["out"] == "runs/small-graph-seed0.run.npz"
@@ -336,7 +338,8 @@ def test_job_outputs_are_never_overwritten_unless_asked(client: TestClient,
         **GOOD_TRACK, "out": "runs/small.run.npz", "particles": 20, "overwrite": True}}).json()
     assert finished(client, again)["state"] == "done"
     assert client.get(f"/api/runs/{RUN_ID}").json()["particles"] == 20
-    (data_dir / "runs/small.run.npz").write_bytes(original)
+    for suffix, content in original.items():  # both files: the pair stays whole
+        (data_dir / f"runs/small{suffix}").write_bytes(content)
     for name in ("small-graph-seed0", "small-graph-seed0-2"):
         for suffix in (".run.npz", ".run.json"):
             (data_dir / "runs" / (name + suffix)).unlink()
@@ -428,9 +431,10 @@ def test_a_run_whose_summary_file_is_missing_or_another_runs_says_so(
     the run watcher notices the .run.json that appears or changes later."""
     hub = EventHub()
     watcher = RunWatcher(Registry(data_dir), hub)
-    source = data_dir / "runs/small.run.npz"
     npz, summary = data_dir / "runs/half.run.npz", data_dir / "runs/half.run.json"
-    shutil.copy(source, npz)
+    TrackingRun.load(data_dir / "runs/small.run.npz").save(npz)  # a whole pair, as saved
+    good = json.loads(summary.read_text())
+    summary.unlink()  # ... then cut short before its second file
     try:
         assert watcher.check().data["added"] == ["runs--half"]
 
@@ -440,14 +444,13 @@ def test_a_run_whose_summary_file_is_missing_or_another_runs_says_so(
             return entry["warning"]
         assert "half.run.json is missing" in warning()
         assert client.get("/api/runs/runs--half/frames/3").status_code == 200
-        good = json.loads((data_dir / "runs/small.run.json").read_text())
         summary.write_text(json.dumps({**good, "seed": good["seed"] + 1, "seconds": 0.5}))
         assert watcher.check().data["changed"] == ["runs--half"]
         said = warning()
         assert "half.run.json is not the summary of half.run.npz (seed, seconds differ)" in said
         summary.write_bytes(b"\x89PNG\x00")
         assert "half.run.json cannot be read" in warning()
-        shutil.copy(data_dir / "runs/small.run.json", summary)
+        summary.write_text(json.dumps(good, indent=2) + "\n")
         assert warning() is None
         assert client.get(f"/api/runs/{RUN_ID}").json()["warning"] is None
     finally:
