@@ -177,14 +177,20 @@ def test_switching_uses_the_graph_landing_rule_and_links(graph):
     space, z = c.timeline.space[g], c.Z[g]
     new_space, new_z, counts = sw.inter_transition(space, z, sw.decode(space, z), rng)
     moved = np.flatnonzero(new_space != space)
-    # Constant rate: 30 % of each space's particles, rounded (systematic selection).
+    # Constant rate: 30 % of each space's particles, rounded (systematic selection), except
+    # where no other space has a target with a future (its frames all near a sequence's end).
+    p = sw.jump_probability(space, z)
+    assert set(np.unique(p)) <= {0.0, 0.3}
+    assert np.mean(p == 0.3) > 0.5
     for k in range(sw.n_spaces):
         mine = space == k
-        assert abs((new_space[mine] != k).sum() - 0.3 * mine.sum()) <= 1
-    # Uniform over the other spaces, whatever the state.
+        assert abs((new_space[mine] != k).sum() - p[mine].sum()) <= 1
+    # Uniform over the other spaces that have a target, whatever the state.
     from_0 = moved[space[moved] == 0]
+    open_ = np.isfinite(c.best_in_space_cost[g[from_0]])[:, 1:]
+    expected = (open_ / open_.sum(axis=1, keepdims=True)).mean(axis=0)
     share = np.bincount(new_space[from_0], minlength=sw.n_spaces)[1:] / len(from_0)
-    assert np.all(np.abs(share - 1 / (sw.n_spaces - 1)) < 0.08)
+    assert np.all(np.abs(share - expected) < 0.08)
     for p in moved[:30]:
         target = c.best_in_space[g[p], new_space[p]]
         assert np.allclose(new_z[p], c.landing[target])

@@ -95,3 +95,34 @@ def test_root_height_and_tilt_stay_continuous_across_jumps(graph):
     tilt = np.degrees(np.abs(jump[:, -5:-3] - stay[:, -5:-3]))
     assert height.mean() < 5.0 and height.max() < 20.0
     assert tilt.mean() < 3.0
+
+
+def test_a_sequence_end_goes_on_where_the_motion_has_a_future(graph):
+    """At a training sequence's end a particle goes on to a target with at least MIN_RUN frames
+    after it (no ping-pong between the ends of two takes), an earlier cycle of its own
+    sequence allowed but not its last LOOP_GAP frames."""
+    from gpdmgraph.graph.continuation import LOOP_GAP, MIN_RUN
+
+    c = graph.continuation
+    tl = c.timeline
+    remaining = tl.remaining()
+    assert remaining[tl.next < 0].tolist() == [0] * int((tl.next < 0).sum())
+    ends = np.flatnonzero(tl.next < 0)
+    assert len(ends) == 2
+    for e in ends:
+        target = c.end_target[e]
+        assert remaining[target] >= MIN_RUN
+        prev = tl.prev[target]
+        assert not (tl.sequence[prev] == tl.sequence[e] and tl.time[e] - tl.time[prev] < LOOP_GAP)
+    # No jump of the graph or the switching baseline lands near a sequence's end.
+    assert np.all(remaining[c.target_ok] >= MIN_RUN)
+    rng = np.random.default_rng(2)
+    sw = SwitchingGPDM.from_graph(graph, switch_probability=0.5)
+    for model in (graph, sw):
+        space, z = tl.space.copy(), c.Z.copy()
+        for _ in range(40):
+            s2, z2, _ = model.inter_transition(space, z, model.decode(space, z), rng)
+            moved = np.flatnonzero((s2 != space) | np.any(z2 != z, axis=1))
+            g = model.continuation.phase(s2[moved], z2[moved])
+            assert np.all(remaining[g] >= MIN_RUN - 1)
+            space, z = s2, model.intra_transition(s2, z2, rng)

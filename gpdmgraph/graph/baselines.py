@@ -25,8 +25,9 @@ class SwitchingGPDM(LatentSpaces):
     at a sequence's end to its best match elsewhere). Elsewhere each particle switches with
     probability ``switch_probability`` whatever its state (how many per space: that probability
     times the space's particle count, rounded, as in the graph) to a uniformly chosen other
-    space, landing on the frame there that best continues its motion (the graph's landing rule,
-    over the whole space since no candidate says where), keeping its offset.
+    space (one that has a target with a future, see ``continuation.MIN_RUN``), landing on the
+    frame there that best continues its motion (the graph's landing rule, over the whole space
+    since no candidate says where), keeping its offset.
     """
 
     method = "switching"
@@ -42,14 +43,17 @@ class SwitchingGPDM(LatentSpaces):
         return cls(graph.spec, graph.gpdms, graph.segments, graph.segment_space, settings)
 
     def jump_probability(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """(P,) the constant switching probability (0 with one space), ``link_rate`` at a
-        space's last frame."""
+        """(P,) the constant switching probability (0 with one space, or where no other space
+        has a target), ``link_rate`` at a space's last frame."""
         space = np.asarray(space, dtype=np.int64)
         if self.n_spaces == 1:
             return np.zeros(len(space))
-        g = self.continuation.phase(space, np.atleast_2d(z))
-        return np.where(self.continuation.end_target[g] >= 0, self.settings.link_rate,
-                        self.settings.switch_probability)
+        cont = self.continuation
+        g = cont.phase(space, np.atleast_2d(z))
+        open_ = np.isfinite(cont.best_in_space_cost[g])
+        open_[np.arange(len(g)), space] = False
+        return np.where(cont.end_target[g] >= 0, self.settings.link_rate,
+                        np.where(open_.any(axis=1), self.settings.switch_probability, 0.0))
 
     def inter_transition(
         self, space: np.ndarray, z: np.ndarray, poses: np.ndarray, rng: np.random.Generator
@@ -65,11 +69,18 @@ class SwitchingGPDM(LatentSpaces):
         g = cont.phase(space, z)
         end = cont.end_target[g]
         at_end = end >= 0
-        leave_p = np.where(at_end, s.link_rate, s.switch_probability)
+        # The other spaces with a target for each particle's phase (a space whose frames all
+        # lie near its sequence's end has none).
+        open_ = np.isfinite(cont.best_in_space_cost[g])
+        open_[np.arange(len(g)), space] = False
+        leave_p = np.where(at_end, s.link_rate,
+                           np.where(open_.any(axis=1), s.switch_probability, 0.0))
         leave = np.flatnonzero(systematic_select(space, leave_p, rng))
         if len(leave) == 0:
             return new_space, new_z, counts
-        other = (space[leave] + rng.integers(1, K, size=len(leave))) % K
+        cum = np.cumsum(open_[leave], axis=1)
+        pick = np.floor(rng.random(len(leave)) * np.maximum(cum[:, -1], 1))
+        other = np.minimum((cum <= pick[:, None]).sum(axis=1), K - 1)
         target = np.where(at_end[leave], end[leave], cont.best_in_space[g[leave], other])
         dest, landed = cont.land(g[leave], target, z[leave], s.landing_noise, rng)
         new_space[leave], new_z[leave] = dest, landed

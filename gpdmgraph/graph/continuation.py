@@ -19,8 +19,11 @@ at tracking time a jump costs table look-ups and one nearest-neighbour query per
   the training trajectory through the link reproduces the training poses frame by frame.
 * **Landing** keeps the particle's offset, scaled by the ratio of the two spaces' latent spreads.
 * **Ends.** At its space's last frame a particle goes on: through the link to the next segment of
-  its training sequence, or, at the end of a sequence, to the best-matching target of any other
-  space (its motion's continuation elsewhere in the training data). No particle freezes.
+  its training sequence, or, at the end of a sequence, to the best-matching target anywhere,
+  an earlier cycle of its own sequence included (its motion's continuation elsewhere in the
+  training data). No particle freezes.
+* **Targets with a future.** A jump's target has at least ``MIN_RUN`` frames of its sequence
+  after it, so that no particle is passed from one sequence's end to another's.
 """
 
 from __future__ import annotations
@@ -36,6 +39,16 @@ from gpdmgraph.motion.distance import quat_distance
 ROW_BLOCK = 128
 """Rows of the frame-distance matrix computed at once (bounds the (rows, N, M) temporary)."""
 
+MIN_RUN = 30
+"""A jump's target must have this many frames (0.5 s at 60 Hz) of its training sequence after
+it (or half the longest sequence, if shorter): a target near a sequence's end would only pass
+the particle on to another end, and particles ping-ponged between the ends of two takes,
+repeating a few frames while the video walked on."""
+
+LOOP_GAP = 10
+"""At a sequence's end a particle may go back to an earlier cycle of the same sequence, but not
+to one of the last this many frames (that would step back, not go on)."""
+
 
 @dataclass(frozen=True)
 class Timeline:
@@ -47,6 +60,16 @@ class Timeline:
     """(N,) the following frame of the same training sequence, -1 at its end."""
     prev: np.ndarray
     """(N,) the frame before, -1 at a sequence's start."""
+    sequence: np.ndarray
+    """(N,) the training sequence of each frame."""
+    time: np.ndarray
+    """(N,) each frame's index in its training sequence."""
+
+    def remaining(self) -> np.ndarray:
+        """(N,) frames of its training sequence after each frame."""
+        last = np.zeros(len(self.space), dtype=np.int64)
+        np.maximum.at(last, self.sequence, self.time)
+        return last[self.sequence] - self.time
 
     def shifted(self, offset: int) -> np.ndarray:
         """(N,) the frame ``offset`` steps on (back when negative) along the sequence, or -1."""
@@ -77,7 +100,7 @@ def build_timeline(frames_per_space: list[int], segments: list, segment_space: n
     nxt = np.array([where.get((int(a), int(b) + 1), -1) for a, b in zip(seq, t, strict=True)])
     prv = np.array([where.get((int(a), int(b) - 1), -1) for a, b in zip(seq, t, strict=True)])
     space = np.concatenate([np.full(c, k) for k, c in enumerate(frames_per_space)])
-    return Timeline(space.astype(np.int64), nxt.astype(np.int64), prv.astype(np.int64))
+    return Timeline(space.astype(np.int64), nxt.astype(np.int64), prv.astype(np.int64), seq, t)
 
 
 def windowed_distances(quats: np.ndarray, weights: np.ndarray, heights: np.ndarray,
@@ -131,7 +154,8 @@ class Continuation:
         vpred = np.stack([virtual_predecessor(g) for g in gpdms])
         # Target n: land on Z[prev(n)] when prev(n) is in n's space, else on its space's virtual
         # predecessor; a target needs a predecessor to be matched against.
-        self.target_ok = tl.prev >= 0
+        remaining = tl.remaining()
+        self.target_ok = (tl.prev >= 0) & (remaining >= min(MIN_RUN, int(remaining.max()) // 2))
         inside = self.target_ok & (tl.space[np.maximum(tl.prev, 0)] == tl.space)
         self.landing = np.where(inside[:, None], Z[np.maximum(tl.prev, 0)], vpred[tl.space])
         # cost[g, n] = W[g, prev(n)]: particle phase g going on to target n.
@@ -142,7 +166,9 @@ class Continuation:
     def _end_targets(self) -> np.ndarray:
         """(N,) where a particle at each frame must go on (-1 inside its space): the next frame
         of its sequence when that lies in another space (a link), else at a sequence's end the
-        best-matching target in any other space (-1 if the model has one space)."""
+        best-matching target anywhere, its own sequence's earlier cycles included (the same
+        walker at the same speed; targets whose predecessor lies within ``LOOP_GAP`` frames
+        of the end are left out, they would only step back), -1 if the model has one space."""
         tl = self.timeline
         n = len(tl.space)
         out = np.full(n, -1, dtype=np.int64)
@@ -151,7 +177,13 @@ class Continuation:
         out[link] = nxt[link]
         ends = np.flatnonzero(nxt < 0)
         if self.n_spaces > 1 and len(ends):
-            cost = np.where(tl.space[None, :] != tl.space[ends][:, None], self.cost[ends], np.inf)
+            before = np.maximum(tl.prev, 0)
+            near = ((tl.sequence[None, before] == tl.sequence[ends][:, None])
+                    & (tl.time[ends][:, None] - tl.time[None, before] < LOOP_GAP))
+            cost = np.where(near, np.inf, self.cost[ends])
+            other = tl.space[None, :] != tl.space[ends][:, None]
+            none = ~np.isfinite(cost).any(axis=1, keepdims=True)   # tiny models only
+            cost = np.where(none & other, self.W[ends][:, np.maximum(tl.prev, 0)], cost)
             out[ends] = np.argmin(cost, axis=1)
         return out
 
