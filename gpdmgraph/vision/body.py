@@ -50,8 +50,9 @@ TORSO_DEPTH_FRACTIONS = np.array([0.27, 0.27])
 class BodyModel:
     """Cone radii (10, 2) in mm (column 0 at the cone's start marker, column 1 at its end), the
     torso's half-depth (2,) mm front to back at the pelvis and the thorax, the height of the
-    soles below the ankle markers (mm), where the feet meet the floor, and how far the hands
-    reach on past the wrists, as a share of the forearm (elbow to wrist).
+    soles below the ankle markers (mm), where the feet meet the floor, how far the hands
+    reach on past the wrists, as a share of the forearm (elbow to wrist), and the floor's
+    height (world y, mm), below which no sole goes.
 
     Every cone is round except the torso, whose cross-section is an ellipse: ``radii[0]`` is its
     half-width across the shoulders and hips, ``torso_depth`` its half-depth (a chest is about
@@ -63,6 +64,12 @@ class BodyModel:
     sole_mm: float = 60.0
     torso_depth: np.ndarray | None = None
     hand_fraction: float = 0.3
+    floor_mm: float | None = 0.0
+    """The soles stop at the floor: an ankle lower than ``sole_mm`` above it (a crouch, a foot
+    rolled onto its edge) puts its sole on the floor, not under it. A sole 30 mm too low in the
+    image reads as about 100 mm further away through the ground-contact term, and on the gesture
+    capture the true poses were tracked 100 mm too far (``benchmarks/root_diagnostics.py``).
+    None: no floor, the soles always ``sole_mm`` below the ankles."""
 
     def __post_init__(self) -> None:
         radii = np.asarray(self.radii, dtype=np.float64)
@@ -87,13 +94,15 @@ class BodyModel:
         """The same body with every radius times ``radius_scale`` (and another sole height)."""
         return BodyModel(self.radii * radius_scale,
                          self.sole_mm if sole_mm is None else float(sole_mm),
-                         self.torso_depth * radius_scale, self.hand_fraction)
+                         self.torso_depth * radius_scale, self.hand_fraction, self.floor_mm)
 
     def cone_points(self, markers: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-        """The markers (..., 15, 3) mm with the ankles lowered ``sole_mm`` to the soles: the
-        points the cones run between."""
+        """The markers (..., 15, 3) mm (world) with the ankles lowered ``sole_mm`` to the soles,
+        but not below the floor: the points the cones run between."""
         points = np.array(markers, dtype=dtype)
         points[..., ANKLES, 1] -= dtype(self.sole_mm)
+        if self.floor_mm is not None:
+            points[..., ANKLES, 1] = np.maximum(points[..., ANKLES, 1], dtype(self.floor_mm))
         return points
 
     def hand_tips(self, points: np.ndarray) -> np.ndarray:

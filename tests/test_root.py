@@ -1,0 +1,84 @@
+"""The filter's root: the true velocity terms give the true path of a person who steps and
+turns, and the sanity mode follows that person with the soles kept on the floor."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gpdmgraph import datasets
+from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.track.capture import render_motion
+from gpdmgraph.track.evaluate import error_split
+from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.vision.body import ANKLES, BodyModel
+from gpdmgraph.vision.bundle import CaptureBundle
+from gpdmgraph.vision.calibrate import calibrate_body
+
+FRAMES = 48
+"""The gesture v2 test's first 48 frames: the person turns by 3.3 rad and steps 0.44 m."""
+
+
+@pytest.fixture(scope="module")
+def turning(tmp_path_factory):
+    """(motion, spec, observations, camera, truth) of the start of the gesture v2 test."""
+    motion = datasets.protocol("gesture").test_motion().select(1, FRAMES)
+    spec = FeatureSpec.fit([motion])
+    path = render_motion(motion, tmp_path_factory.mktemp("turn") / "bundle", seed=3, spec=spec)
+    with CaptureBundle.open(path) as bundle:
+        observations = [bundle.observation(i) for i in range(FRAMES)]
+        camera, truth = bundle.camera, bundle.truth
+    return motion, spec, observations, camera, truth
+
+
+def test_soles_stop_at_the_floor():
+    markers = np.zeros((2, 15, 3))
+    markers[:, ANKLES, 1] = [[100.0, 30.0], [60.0, -5.0]]
+    body = BodyModel(np.ones((10, 2)), sole_mm=60.0)
+    np.testing.assert_allclose(body.cone_points(markers)[:, ANKLES, 1], [[40, 0], [0, 0]])
+    np.testing.assert_allclose(body.scaled(2.0).cone_points(markers)[:, ANKLES, 1],
+                               [[40, 0], [0, 0]])
+    raised = replace(body, floor_mm=20.0)
+    np.testing.assert_allclose(raised.cone_points(markers)[:, ANKLES, 1], [[40, 20], [20, 20]])
+    below = replace(body, floor_mm=None)
+    np.testing.assert_allclose(below.cone_points(markers, np.float32)[:, ANKLES, 1],
+                               [[40, -30], [0, -65]])
+    untouched = np.delete(np.arange(15), ANKLES)
+    np.testing.assert_array_equal(body.cone_points(markers)[:, untouched],
+                                  markers[:, untouched])
+
+
+def test_true_velocity_terms_give_the_true_path_of_a_turning_step(turning):
+    motion, spec, _, _, _ = turning
+    ground, heading = spec.integrate_root(spec.encode(motion), spec.root_start(motion))
+    np.testing.assert_allclose(ground, motion.root_positions[:, [0, 2]], atol=1e-6)
+    assert np.ptp(heading) > 3.0                                    # it does turn
+    assert np.linalg.norm(ground[-1] - ground[0]) > 400.0           # and step
+
+
+def _replay(turning, floor: float | None, seed: int) -> tuple[float, float]:
+    motion, spec, observations, camera, truth = turning
+    poses = spec.encode(motion)
+    first = truth.markers[0]
+    body = calibrate_body(replace(BodyModel.from_markers(first), floor_mm=floor), first,
+                          observations[0], camera)
+    with ParticleFilter(TruthReplay(spec, poses), observations, camera, body,
+                        FilterSettings(particles=300), np.random.default_rng(seed),
+                        truth_markers=truth.markers, truth_poses=poses) as pf:
+        pf.init()
+        run = pf.run()
+    return error_split(run["estimate_markers"], truth.markers)
+
+
+def test_the_sanity_mode_follows_a_person_who_steps_and_turns(turning):
+    """With the true poses the root is all that can go wrong. Soles that went below the floor
+    when the person crouched pulled the body away from the camera through the ground-contact
+    term (root 39 mm off on average); stopped at the floor, 26-27 mm (seeds 0-2)."""
+    on_floor = np.array([_replay(turning, 0.0, seed) for seed in (0, 1, 2)])
+    below = np.array([_replay(turning, None, seed) for seed in (0, 1, 2)])
+    assert np.all(on_floor[:, 0] < 36.0), on_floor
+    assert np.all(on_floor[:, 1] < 8.0), on_floor                  # the poses are the truth
+    assert below[:, 0].mean() - on_floor[:, 0].mean() > 8.0, (on_floor, below)
