@@ -16,8 +16,11 @@ def test_cones_join_the_markers():
     assert starts.shape == ends.shape == u.shape == v.shape == (10, 3)
     np.testing.assert_array_equal(starts[0], markers[0])   # torso from the pelvis
     np.testing.assert_array_equal(ends[0], markers[1])     # to the thorax
-    # the calves end at the soles, sole_mm straight below the ankles, so they cover the feet
-    np.testing.assert_allclose(ends[[7, 9]], markers[[11, 14]] - (0.0, body.sole_mm, 0.0))
+    # the calves end at the soles, sole_mm straight below the ankles (but not below the
+    # floor), so they cover the feet
+    soles = markers[[11, 14]] - (0.0, body.sole_mm, 0.0)
+    soles[:, 1] = np.maximum(soles[:, 1], 0.0)
+    np.testing.assert_allclose(ends[[7, 9]], soles)
     np.testing.assert_array_equal(starts[9], markers[13])  # from the knee
     assert np.all(body.scaled(sole_mm=0.0).sections(markers)[1][9] == markers[14])
     # u and v are unit vectors across each cone's axis
