@@ -126,8 +126,8 @@ def likelihood(bundle: CaptureBundle) -> list[str]:
     across = np.array([-sight[1], 0.0, sight[0]])
     pick = [int(np.argmin(np.abs(SHIFTS_MM - v))) for v in (-200, -100, -50, 50, 100, 200)]
     lines = ["  likelihood of the true pose moved by -200, -100, -50, +50, +100, +200 mm "
-             "(log-likelihood drop, mean over every 15th frame), and the median shift along "
-             "the line of sight where it peaks"]
+             "(change of the log-likelihood, mean over every 15th frame), and the median shift "
+             "along the line of sight where it peaks"]
     for floor_name, floor in FLOORS.items():
         body = body_for(bundle, floor)
         drops = {"depth": [], "across": []}
@@ -167,9 +167,28 @@ class TrueRootFilter(ParticleFilter):
         self._state["heading"][:] = heading[t]
 
 
+def depth_peak(bundle: CaptureBundle, spec: FeatureSpec, poses: np.ndarray) -> float:
+    """Median over every 5th frame of where along the line of sight the likelihood of the pose
+    vectors (T, D), placed at the true root, peaks (mm, + = further from the camera)."""
+    ground, heading = true_root(bundle, spec, true_poses(bundle.truth, spec))
+    sight = ground_sight(bundle.camera)
+    along = np.array([sight[0], 0.0, sight[1]])
+    body = body_for(bundle, 0.0)
+    peaks = []
+    for t in range(0, len(poses), 5):
+        markers = spec.markers(poses[t:t + 1], ground[t:t + 1], heading[t:t + 1])[0]
+        moved = markers[None] + SHIFTS_MM[:, None, None] * along[None, None]
+        terms = likelihood_terms(moved, bundle.observation(t), bundle.camera, body)
+        cost = sum(terms.values())
+        peaks.append(SHIFTS_MM[int(np.argmin(cost))])
+    return float(np.median(peaks))
+
+
 def true_root_runs(out_dir: Path) -> list[str]:
     lines = ["true root: the experiment's cells tracked with the filter's root and with the true "
-             "root (mean error, root / pose, mm)"]
+             "root (mean error, root / pose, mm); where the likelihood of the tracked poses (the "
+             "best particle's, with the filter's root) peaks along the line of sight when they "
+             "are put at the true root (the true poses peak within a few mm of it)"]
     cells = out_dir / "cells"
     for bundle_path in sorted(cells.glob("*-bundle")):
         protocol, seed = bundle_path.name.rsplit("-", 2)[0], int(bundle_path.name.split("-s")[-1]
@@ -188,11 +207,13 @@ def true_root_runs(out_dir: Path) -> list[str]:
                                         rng=np.random.default_rng(seed)) as pf:
                         pf.init()
                         run = pf.run()
+                    if kind_of_filter is ParticleFilter:
+                        peak = depth_peak(bundle, dynamics.spec, run["estimate_pose"])
                 est, truth = run["estimate_markers"], run["truth_markers"]
                 root, pose = error_split(est, truth)
                 row.append(f"{marker_errors(est, truth).mean():6.1f} ({root:5.1f} / {pose:5.1f})")
             lines.append(f"  {protocol:8s} {method:5s} seed {seed}: filter's root {row[0]}, "
-                         f"true root {row[1]}")
+                         f"true root {row[1]}; tracked poses peak {peak:+.0f} mm")
     return lines
 
 
