@@ -16,6 +16,10 @@ Renders the test captures of the gesture v2 and walking v2 protocols (render see
    the filter's own root: how much of the error the root is.
 
     python benchmarks/root_diagnostics.py [EXPERIMENT_DIR] [--seeds 1 2]
+    python benchmarks/root_diagnostics.py EXPERIMENT_DIR --floor-pairs
+
+``--floor-pairs`` tracks every cell of the experiment with each method and three filter seeds,
+with the soles stopped at the floor and without: the paired effect of the floor on tracking.
 """
 
 from __future__ import annotations
@@ -217,12 +221,73 @@ def true_root_runs(out_dir: Path) -> list[str]:
     return lines
 
 
+def first_frame_body(bundle: CaptureBundle, spec: FeatureSpec, floor: float | None
+                     ) -> BodyModel:
+    """The body ``ParticleFilter.init`` calibrates from the first true pose, with a floor."""
+    pose = true_poses(bundle.truth, spec)[0]
+    root = fit_root(spec.markers(pose[None], np.zeros((1, 2)), np.zeros(1))[0],
+                    bundle.truth.markers[0])
+    markers = spec.markers(pose[None], np.array([[root.x, root.z]]), np.array([root.heading]))[0]
+    body = replace(BodyModel.from_markers(markers), floor_mm=floor)
+    return calibrate_body(body, markers, bundle.observation(0), bundle.camera)
+
+
+def floor_pairs(out_dir: Path, offsets: tuple[int, ...] = (0, 100, 200)) -> list[str]:
+    """Each cell x method x filter seed (cell seed + offset) tracked with the soles stopped at
+    the floor and without: the paired difference per protocol."""
+    from gpdmgraph.experiments.statistics import bootstrap_interval
+
+    cells = out_dir / "cells"
+    diffs: dict[str, list[tuple[float, float]]] = {}
+    for bundle_path in sorted(cells.glob("*-bundle")):
+        protocol, cell = bundle_path.name.rsplit("-", 2)[0], int(
+            bundle_path.name.split("-s")[-1].split("-")[0])
+        for method in ("graph", "gpdm"):
+            kind = "gpdm" if method == "gpdm" else "graph"
+            model = cells / f"{protocol}-{kind}-s{cell}.gpdmgraph.npz"
+            if not model.is_file():
+                continue
+            for offset in offsets:
+                pair = []
+                for floor in (None, 0.0):
+                    with CaptureBundle.open(bundle_path) as bundle:
+                        dynamics = make_dynamics(model, method, bundle)
+                        body = first_frame_body(bundle, dynamics.spec, floor)
+                        with ParticleFilter(dynamics, bundle, bundle.camera, body,
+                                            FilterSettings(),
+                                            np.random.default_rng(cell + offset)) as pf:
+                            pf.init()
+                            run = pf.run()
+                    pair.append(float(marker_errors(run["estimate_markers"],
+                                                    run["truth_markers"]).mean()))
+                diffs.setdefault(protocol, []).append((pair[0], pair[1]))
+                print(f"  {protocol:8s} {method:5s} cell {cell} seed {cell + offset}: below the "
+                      f"floor {pair[0]:6.1f} mm, stopped at it {pair[1]:6.1f} mm", flush=True)
+    lines = ["the floor on tracking, paired (after - before, mean [95 % bootstrap interval], "
+             "pairs where after is better)"]
+    for protocol, pairs in diffs.items():
+        before, after = np.array(pairs).T
+        lo, hi = bootstrap_interval(after - before)
+        lines.append(f"  {protocol:8s} before {before.mean():6.1f} mm, after {after.mean():6.1f} "
+                     f"mm: {np.mean(after - before):+6.1f} [{lo:+.1f}, {hi:+.1f}], "
+                     f"{int(np.sum(after < before))}/{len(pairs)}")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("experiment", nargs="?", type=Path,
                         help="an experiment folder whose cells to track with the true root")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--floor-pairs", action="store_true",
+                        help="only the paired before/after of the floor on the experiment's "
+                             "cells (3 filter seeds each; long)")
     args = parser.parse_args()
+    if args.floor_pairs:
+        if args.experiment is None:
+            parser.error("--floor-pairs needs an experiment folder")
+        print("\n".join(floor_pairs(args.experiment)))
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for protocol in PROTOCOLS:
             motion = datasets.protocol(protocol).test_motion()
