@@ -27,7 +27,7 @@ in parallel). Printed:
 * the gesture v2 protocol's single GPDM (CMU 135_06 frames 1-720 at 60 Hz, the default fit of
   ``gpdmgraph train 135_06 --frames 1:720 --fps 60 --method gpdm``), unless ``--no-gesture``.
 
-    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 5] [--threads 1 2] [--no-gesture]
+    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 12] [--threads 1 2] [--no-gesture]
                                     [--plot docs/gpdm_walk_latent.png]
 
 The objective's compiled part (``gp.contract``, numba) is loaded before anything is timed.
