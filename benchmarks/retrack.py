@@ -1,0 +1,104 @@
+"""Re-track an experiment's cells with changed transition settings, paired with the same cells.
+
+Run: ``python benchmarks/retrack.py RESULTS PROTOCOL METHOD --seeds 0 1 2 ... [--repeats R]
+[--set KEY=VALUE ...] [--out FILE.json] [--against OTHER.json]``, with ``RESULTS`` the folder of
+a ``gpdmgraph experiment tracking --out RESULTS`` run. Each cell's render is tracked with that
+cell's saved model (its ``TransitionSettings`` fields replaced by ``--set``, e.g.
+``--set jump_rate=0``) and R filter seeds (the cell's seed, then seed + 1000, + 2000, ...), so
+that runs pair up across settings and across code versions. Training is not repeated: a run
+takes a few seconds, and the filter's seeds, not only the renders, spread the results (the
+filter is chaotic). ``--against`` prints the paired difference (this minus that, same cell and
+filter seed) with a 95 % bootstrap interval and how many runs got better.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from gpdmgraph.graph import dynamics_for
+from gpdmgraph.graph.io import load_model
+from gpdmgraph.graph.spaces import TransitionSettings
+from gpdmgraph.track.evaluate import evaluate_run
+from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.vision.bundle import CaptureBundle
+
+FAILURE_MM = 150.0
+
+
+def overrides(pairs: list[str]) -> dict[str, float]:
+    """``KEY=VALUE`` strings -> TransitionSettings fields (typed as the field's default)."""
+    known = {f.name: type(f.default) for f in fields(TransitionSettings)}
+    out = {}
+    for pair in pairs:
+        key, _, value = pair.partition("=")
+        if key not in known or not value:
+            raise SystemExit(f"--set {pair!r}: expected KEY=VALUE with KEY one of "
+                             f"{', '.join(sorted(known))}")
+        out[key] = known[key](value)
+    return out
+
+
+def paired(rows: list[dict], other: list[dict]) -> str:
+    theirs = {(r["cell"], r["filter_seed"]): r["mean_error_mm"] for r in other}
+    d = np.array([r["mean_error_mm"] - theirs[(r["cell"], r["filter_seed"])] for r in rows
+                  if (r["cell"], r["filter_seed"]) in theirs])
+    if len(d) == 0:
+        return "no runs pair up"
+    boot = np.random.default_rng(0).choice(d, (5000, len(d))).mean(axis=1)
+    return (f"this - that {d.mean():+.1f} mm [{np.percentile(boot, 2.5):+.1f}, "
+            f"{np.percentile(boot, 97.5):+.1f}], better in {int((d < 0).sum())}/{len(d)}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", type=Path)
+    parser.add_argument("protocol")
+    parser.add_argument("method", choices=("graph", "gpdm", "switching"))
+    parser.add_argument("--seeds", type=int, nargs="+", required=True, help="cells to re-track")
+    parser.add_argument("--repeats", type=int, default=1, help="filter seeds per cell")
+    parser.add_argument("--set", dest="settings", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="TransitionSettings fields to replace")
+    parser.add_argument("--out", type=Path, help="write the runs here (JSON)")
+    parser.add_argument("--against", type=Path, help="a JSON of an earlier --out to pair with")
+    args = parser.parse_args()
+    changes = overrides(args.settings)
+    cells = args.results / "cells"
+    kind = "gpdm" if args.method == "gpdm" else "graph"
+    rows = []
+    for seed in args.seeds:
+        model = load_model(cells / f"{args.protocol}-{kind}-s{seed}.gpdmgraph.npz")
+        model.settings = replace(model.settings, **changes)
+        dynamics = dynamics_for(model, args.method)
+        for repeat in range(args.repeats):
+            filter_seed = seed + 1000 * repeat
+            with CaptureBundle.open(cells / f"{args.protocol}-s{seed}-bundle") as bundle, \
+                    ParticleFilter(dynamics, bundle, bundle.camera,
+                                   settings=FilterSettings(particles=1000),
+                                   rng=np.random.default_rng(filter_seed)) as pf:
+                errors = evaluate_run(pf.run())
+            row = {"cell": seed, "filter_seed": filter_seed,
+                   **{k: errors[k] for k in ("mean_error_mm", "root_error_mm", "pose_error_mm")},
+                   "max_error_mm": max(errors["per_frame_mm"])}
+            rows.append(row)
+            print(f"{args.protocol} {args.method} cell {seed} filter seed {filter_seed}: "
+                  f"{row['mean_error_mm']:.1f} mm (root {row['root_error_mm']:.1f}, pose "
+                  f"{row['pose_error_mm']:.1f}, largest frame {row['max_error_mm']:.0f})",
+                  flush=True)
+    means = np.array([r["mean_error_mm"] for r in rows])
+    failed = sum(r["max_error_mm"] > FAILURE_MM for r in rows)
+    print(f"{args.protocol} {args.method} {changes or 'saved settings'}: mean {means.mean():.1f} "
+          f"mm, median {np.median(means):.1f}, failed {failed}/{len(rows)}")
+    if args.against is not None:
+        print(paired(rows, json.loads(args.against.read_text())["runs"]))
+    if args.out is not None:
+        args.out.write_text(json.dumps({"protocol": args.protocol, "method": args.method,
+                                        "set": changes, "runs": rows}))
+
+
+if __name__ == "__main__":
+    main()
