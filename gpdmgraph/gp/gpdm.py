@@ -83,8 +83,8 @@ class GPDM:
       creep, and a warm start, already near its optimum, stops early);
     * ``seed``: seed of the generator used to jitter warm-started latent points;
     * ``n_threads``: 1, or 2 to evaluate the mapping and dynamics terms of the objective
-      concurrently (each BLAS call stays single-threaded; the fit is the same to the bit, and
-      about 1.6x faster in wall-clock time when two cores are free);
+      concurrently (each BLAS call stays single-threaded; the fit is the same to the bit). It
+      only pays when a second core is free: leave it at 1 where fits already run one per core;
     * ``callback``: ``callback(iterations_done, iteration_budget)`` for progress bars.
 
     Learned: ``Z_`` (N,d) latent points of all sequences stacked, ``Y_`` (N,D) training poses,
