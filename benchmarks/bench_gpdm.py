@@ -27,7 +27,7 @@ in parallel). Printed:
 * the gesture v2 protocol's single GPDM (CMU 135_06 frames 1-720 at 60 Hz, the default fit of
   ``gpdmgraph train 135_06 --frames 1:720 --fps 60 --method gpdm``), unless ``--no-gesture``.
 
-    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 12] [--threads 1 2] [--no-gesture]
+    python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 12] [--threads 1 [2]] [--no-gesture]
                                     [--plot docs/gpdm_walk_latent.png]
 
 The objective's compiled part (``gp.contract``, numba) is loaded before anything is timed.
@@ -261,9 +261,10 @@ def main() -> None:
                         help="L-BFGS iterations per round of ours (budget: 3 rounds; default 100)")
     parser.add_argument("--seeds", type=int, default=12,
                         help="fits of 07_01 for the reconstruction error's spread (default 12)")
-    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], choices=[1, 2],
+    parser.add_argument("--threads", type=int, nargs="+", default=[1], choices=[1, 2],
                         help="same-budget comparisons to run: 1 (one thread each) and/or 2 "
-                             "(two each); default both")
+                             "(two each: needs two free cores, else GPy's BLAS threads fight "
+                             "other jobs and its fits take minutes); default 1")
     parser.add_argument("--no-gesture", action="store_true",
                         help="skip the 720-frame gesture v2 fit")
     parser.add_argument("--plot", help="also write the 07_01 latent trajectory picture here")
