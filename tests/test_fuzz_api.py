@@ -11,7 +11,7 @@ import os
 import pytest
 import schemathesis
 from app_fixtures import make_data, make_state
-from fuzzcount import record
+from fuzzcount import fixed_constants, record
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import GenerationMode
@@ -24,6 +24,14 @@ HEADERS = {"host": "127.0.0.1:8000"}
 STREAMS = ("GET /api/events",)
 """Endless server-sent event streams: a valid request never ends, so they are not fuzzed here
 (their refused inputs are tested in test_api_security.py)."""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def same_examples_in_any_process():
+    """The same requests whichever tests ran before (see fuzzcount.fixed_constants)."""
+    with fixed_constants("app.routers.annotations",
+                         "app.routers.jobs", "app.routers.runs", "app.routers.uploads"):
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzzcount import record
+from fuzzcount import fixed_constants, record
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -110,6 +110,14 @@ def _assert_valid(motion: Motion) -> None:
     assert np.allclose(np.linalg.norm(motion.rotations, axis=-1), 1.0, atol=1e-6)
     assert np.all(np.isfinite(motion.skeleton.offsets))
     assert len(motion.frame_numbers) == motion.n_frames
+
+
+@pytest.fixture(scope="module", autouse=True)
+def same_examples_in_any_process():
+    """The same examples whichever tests ran before (see fuzzcount.fixed_constants)."""
+    with fixed_constants("gpdmgraph.motion.bvh", "gpdmgraph.motion.asf_amc",
+                         "gpdmgraph.motion.text", "gpdmgraph.motion.io"):
+        yield
 
 
 @pytest.fixture(scope="module")
