@@ -208,10 +208,24 @@ def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data
     mine.locator("#label").fill("left heel strike")
     mine.get_by_role("button", name="Add").click()
     theirs.locator("#annotations td input[value='left heel strike']").wait_for(timeout=LIVE_MS)
+    # a note being typed in the other tab (not saved yet) survives the live refresh
+    row = theirs.locator("#annotations tr", has=theirs.locator(
+        "input[value='left heel strike']"))
+    note = row.locator("input[data-field=note]")
+    note.click()
+    note.press_sequentially("half typ")
     # one made by the 3D scene (it writes to the store directly) shows in both
     server.store.add({"run": demo_data.run_id, "frame": 9, "label": "from the scene"})
     for page in (mine, theirs):
         page.locator("#annotations td input[value='from the scene']").wait_for(timeout=LIVE_MS)
+    assert note.input_value() == "half typ"
+    assert note.evaluate("input => input === document.activeElement")
+    note.press_sequentially("ed")  # the cursor stayed where it was
+    note.press("Enter")
+    theirs.locator("#annotations input[data-field=note][data-saved='half typed']").wait_for(
+        timeout=LIVE_MS)
+    assert [a.note for a in server.store.list(demo_data.run_id)
+            if a.label == "left heel strike"] == ["half typed"]
 
     # a run file that appears in the data folder shows on the runs page
     shutil.copy(data_dir / "demo/walking-graph.run.npz", data_dir / "demo/copy.run.npz")
