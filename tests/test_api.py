@@ -467,6 +467,7 @@ def test_the_demo_run_opens_with_its_capture_and_model(demo_data, tmp_path: Path
         assert summary["bundle"] == str(demo_data.data_dir / "demo/walking-test")
         assert summary["model"] == str(demo_data.data_dir / "demo/walking.gpdmgraph.npz")
         assert summary["frames"] == 30 and len(summary["error_mm_per_frame"]) == 30
+        assert summary["warning"] is None  # its .run.json is the summary of its .run.npz
         frame = client.get(f"/api/runs/{demo_data.run_id}/video/29")
         assert frame.status_code == 200 and frame.content[:2] == b"\xff\xd8"
 
