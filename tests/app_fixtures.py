@@ -4,6 +4,7 @@ a one-GPDM model trained for 3 iterations and a 20-particle run of it (seconds t
 from __future__ import annotations
 
 import io
+import socket
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from app.runs import Registry
 from app.security import SitePolicy
 from app.store import AnnotationStore
 from gpdmgraph.cli import main
+from gpdmgraph.errors import InputError
 
 RUN_ID = "runs--r"
 BUNDLE_ID = "bundles/b"
@@ -43,3 +45,27 @@ def make_state(data: Path) -> AppState:
                                                                    store.path).check)
     return AppState(data, registry, store, jobs, scene_url=f"http://{HOST}:{SCENE_PORT}/",
                     site=SitePolicy(HOST, (PORT, SCENE_PORT)))
+
+
+def free_port() -> int:
+    """A port nothing listens on now (the OS's choice)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(data: Path, attempts: int = 5, **options):
+    """A started :class:`app.server.AppServer` on two free ports. Other test runs share this
+    machine: a port they take between its choice here and the server binding it (refused with
+    a "--port" InputError, nothing started) is chosen again, up to ``attempts`` times."""
+    from app.server import AppServer
+
+    for attempt in range(attempts):
+        server = AppServer(data, port=free_port(), viser_port=free_port(), **options)
+        try:
+            return server.start()
+        except InputError as exc:
+            server.jobs.shutdown()
+            if not str(exc).startswith("--port") or attempt == attempts - 1:
+                raise
+    raise AssertionError("unreachable")

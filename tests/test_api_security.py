@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 from pathlib import Path
 
 import numpy as np
 import pytest
-from app_fixtures import BUNDLE_ID, MODEL, RUN_ID, make_data, make_state
+from app_fixtures import BUNDLE_ID, MODEL, RUN_ID, make_data, make_state, start_server
 from fastapi.testclient import TestClient
 
 from app.api import create_app
@@ -90,19 +89,6 @@ def test_a_cross_site_delete_keeps_the_annotation(client):
     assert client.get(f"/api/annotations/{item['id']}").status_code == 200
 
 
-def _free_port_pair() -> int:
-    for _ in range(50):
-        with socket.socket() as a, socket.socket() as b:
-            a.bind(("127.0.0.1", 0))
-            port = a.getsockname()[1]
-            try:
-                b.bind(("127.0.0.1", port + 1))
-            except OSError:
-                continue
-            return port
-    raise RuntimeError("no two free ports in a row")
-
-
 def test_the_scene_websocket_refuses_other_sites(data):
     """Both ports of a real server. viser has no handshake hook, so a scene websocket from
     another site (Origin or Host) is closed as it connects, with no session; the scene's own
@@ -111,11 +97,9 @@ def test_the_scene_websocket_refuses_other_sites(data):
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
 
-    from app.server import AppServer
-
-    port = _free_port_pair()
-    server = AppServer(data, host="127.0.0.1", port=port).start()
-    scene = f"ws://127.0.0.1:{port + 1}/"
+    server = start_server(data, host="127.0.0.1")
+    port, scene_port = server.port, server.viser_port
+    scene = f"ws://127.0.0.1:{scene_port}/"
     protocol = [f"viser-v{viser.__version__}"]
     try:
         for options in ({"origin": "http://evil.example"},
@@ -125,7 +109,7 @@ def test_the_scene_websocket_refuses_other_sites(data):
                     foreign.recv(timeout=10)  # closed before viser sent it anything
                 assert closed.value.rcvd is not None and closed.value.rcvd.code == 1008
             assert not server.sessions
-        with connect(scene, origin=f"http://127.0.0.1:{port + 1}", open_timeout=10,
+        with connect(scene, origin=f"http://127.0.0.1:{scene_port}", open_timeout=10,
                      subprotocols=protocol) as own:
             assert own.recv(timeout=10)  # the scene's own page is served viser's messages
         import httpx2 as httpx
@@ -329,3 +313,30 @@ def test_a_bundle_interrupted_while_rendering_is_not_listed(client, data):
         with pytest.raises(BundleError, match="has no (video.mp4|camera.json)"):
             CaptureBundle.open(data / name)
     assert [b["id"] for b in client.get("/api/bundles").json()] == [BUNDLE_ID]
+
+
+def test_a_port_taken_while_the_test_server_starts_is_chosen_again(data, monkeypatch):
+    """start_server (the browser tests' server): a port another run on the machine took
+    between its choice and the bind makes the server refuse ("--port", nothing started); the
+    helper chooses again."""
+    import socket
+
+    import app_fixtures
+    import httpx2 as httpx
+
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    busy = taken.getsockname()[1]
+    chosen = iter([busy, app_fixtures.free_port()])
+    real = app_fixtures.free_port
+    monkeypatch.setattr(app_fixtures, "free_port", lambda: next(chosen, None) or real())
+    try:
+        server = app_fixtures.start_server(data)
+        try:
+            assert busy not in (server.port, server.viser_port)
+            assert httpx.get(server.url + "api/runs", timeout=10).status_code == 200
+        finally:
+            server.stop()
+    finally:
+        taken.close()

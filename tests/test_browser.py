@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import time
 from pathlib import Path
 
 import httpx2 as httpx
 import numpy as np
 import pytest
-
-from app.server import AppServer
+from app_fixtures import start_server
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -29,11 +27,6 @@ they go to the test's temporary folder, so a test run leaves the checkout unchan
 
 pytestmark = pytest.mark.browser
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _canvas_spread(page) -> float:
@@ -169,8 +162,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
     data = tmp_path / "data"
     run_id, other_id = _demo_with_two_runs(demo_data, data)
     shots = DOCS if UPDATE_DOCS else tmp_path
-    port = _free_port()
-    server = AppServer(data, port=port, viser_port=_free_port()).start()
+    server = start_server(data)
     width, height = 1400, 1000
     try:
         assert server.host == "127.0.0.1"
@@ -360,7 +352,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
     finally:
         server.stop()
 
-    restarted = AppServer(data, port=_free_port(), viser_port=_free_port()).start()
+    restarted = start_server(data)
     try:
         items = httpx.get(restarted.url + "api/annotations", params={"run": run_id}).json()
     finally:

@@ -6,13 +6,11 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 from pathlib import Path
 from urllib.parse import urlsplit
 
 import pytest
-
-from app.server import AppServer
+from app_fixtures import start_server
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -42,11 +40,6 @@ PLAY_JS = """async (src) => {
           height: video.videoHeight, std: Math.sqrt(sq / n - mean * mean)};
 }"""
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _live(page) -> None:
@@ -83,7 +76,7 @@ def data_dir(demo_data, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def server(data_dir):
-    app = AppServer(data_dir, port=_free_port(), viser_port=_free_port()).start()
+    app = start_server(data_dir)
     yield app
     app.stop()
 
