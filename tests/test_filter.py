@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from vision_fixtures import protocol_start
 
-from gpdmgraph import datasets
 from gpdmgraph.errors import BundleError
-from gpdmgraph.motion.features import FeatureSpec, RootStart
-from gpdmgraph.track.capture import render_motion
+from gpdmgraph.motion.features import RootStart
 from gpdmgraph.track.filter import (
     STAGES,
     FilterSettings,
@@ -33,13 +32,7 @@ STILL = FilterSettings(particles=200, ground_noise_mm=0.0, heading_noise_rad=0.0
 @pytest.fixture(scope="module")
 def capture(tmp_path_factory):
     """(bundle path, motion, spec, observations) of the first 24 walking test frames."""
-    motion = datasets.protocol("walking").test_motion().select(1, FRAMES)
-    spec = FeatureSpec.fit([motion])
-    path = render_motion(motion, tmp_path_factory.mktemp("walk") / "bundle", seed=3, spec=spec)
-    with CaptureBundle.open(path) as bundle:
-        observations = [bundle.observation(i) for i in range(FRAMES)]
-        camera, truth = bundle.camera, bundle.truth
-    return path, motion, spec, observations, camera, truth
+    return protocol_start("walking", FRAMES, tmp_path_factory.mktemp("walk"))
 
 
 PLAIN = FilterSettings(particles=200)

@@ -7,15 +7,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from vision_fixtures import protocol_start
 
-from gpdmgraph import datasets
-from gpdmgraph.motion.features import FeatureSpec
-from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import error_split
 from gpdmgraph.track.filter import FilterSettings, ParticleFilter
 from gpdmgraph.track.sanity import TruthReplay
 from gpdmgraph.vision.body import ANKLES, BodyModel
-from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.calibrate import calibrate_body
 
 FRAMES = 48
@@ -25,13 +22,7 @@ FRAMES = 48
 @pytest.fixture(scope="module")
 def turning(tmp_path_factory):
     """(motion, spec, observations, camera, truth) of the start of the gesture v2 test."""
-    motion = datasets.protocol("gesture").test_motion().select(1, FRAMES)
-    spec = FeatureSpec.fit([motion])
-    path = render_motion(motion, tmp_path_factory.mktemp("turn") / "bundle", seed=3, spec=spec)
-    with CaptureBundle.open(path) as bundle:
-        observations = [bundle.observation(i) for i in range(FRAMES)]
-        camera, truth = bundle.camera, bundle.truth
-    return motion, spec, observations, camera, truth
+    return protocol_start("gesture", FRAMES, tmp_path_factory.mktemp("turn"))[1:]
 
 
 def test_soles_stop_at_the_floor():

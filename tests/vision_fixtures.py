@@ -12,7 +12,10 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.motion import Motion, landmark_indices, load_motion
+from gpdmgraph.motion.features import FeatureSpec
+from gpdmgraph.track.capture import render_motion
 from gpdmgraph.vision.body import BodyModel
+from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.render import render_capture
 
@@ -54,3 +57,15 @@ def walk_bundle(first: int = 1, last: int = 150, seed: int = 0, azimuth_deg: flo
     return render_capture(walk_landmarks()[first - 1:last], walk_camera(azimuth_deg), out,
                           seed=seed, root=motion.root_positions[first - 1:last],
                           frames=motion.frame_numbers[first - 1:last], source=motion.source)
+
+
+def protocol_start(protocol: str, frames: int, folder: Path, seed: int = 3):
+    """(bundle path, motion, spec, observations, camera, truth) of the first ``frames`` test
+    frames of a protocol, rendered into ``folder`` with the motion's own feature spec."""
+    motion = datasets.protocol(protocol).test_motion().select(1, frames)
+    spec = FeatureSpec.fit([motion])
+    path = render_motion(motion, folder / "bundle", seed=seed, spec=spec)
+    with CaptureBundle.open(path) as bundle:
+        observations = [bundle.observation(i) for i in range(frames)]
+        camera, truth = bundle.camera, bundle.truth
+    return path, motion, spec, observations, camera, truth

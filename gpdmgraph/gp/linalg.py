@@ -119,12 +119,19 @@ def cholesky_lower_inplace(F: np.ndarray) -> None:
 
     Raises ``np.linalg.LinAlgError`` if F is not positive definite.
     """
+    info = _lower_in_place(_dpotrf, F)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"covariance is not positive definite (potrf info={info})")
+
+
+def _lower_in_place(routine, F: np.ndarray) -> int:
+    """Run a LAPACK routine of arguments (uplo, n, a, lda, info) on F's lower triangle, in
+    place; its info word."""
     _check_square(F)
     n = F.shape[0]
     ints = _Ints(n)
-    _dpotrf(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
-    if ints.info != 0:
-        raise np.linalg.LinAlgError(f"covariance is not positive definite (potrf info={ints.info})")
+    routine(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
+    return ints.info
 
 
 def _invert_lower(address: int, n: int, lda: int) -> None:
@@ -158,12 +165,9 @@ def invert_lower_inplace(F: np.ndarray) -> None:
 def lower_product_inplace(F: np.ndarray) -> None:
     """Overwrite the lower triangle M of Fortran-ordered F with M^T M's (LAPACK ``lauum``):
     from L^-1, K^-1 = L^-T L^-1."""
-    _check_square(F)
-    n = F.shape[0]
-    ints = _Ints(n)
-    _dlauum(_L, ints.addresses[0], _address(F), ints.addresses[0], ints.addresses[1])
-    if ints.info != 0:
-        raise np.linalg.LinAlgError(f"lauum failed (info={ints.info})")
+    info = _lower_in_place(_dlauum, F)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"lauum failed (info={info})")
 
 
 def _check_panel(F: np.ndarray, B: np.ndarray) -> None:
