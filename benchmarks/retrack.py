@@ -20,14 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+from gpdmgraph.experiments.statistics import bootstrap_interval
+from gpdmgraph.experiments.tracking import FAILURE_MM
 from gpdmgraph.graph import dynamics_for
 from gpdmgraph.graph.io import load_model
 from gpdmgraph.graph.spaces import TransitionSettings
 from gpdmgraph.track.evaluate import evaluate_run
 from gpdmgraph.track.filter import FilterSettings, ParticleFilter
 from gpdmgraph.vision.bundle import CaptureBundle
-
-FAILURE_MM = 150.0
 
 
 def overrides(pairs: list[str]) -> dict[str, float]:
@@ -49,9 +49,9 @@ def paired(rows: list[dict], other: list[dict]) -> str:
                   if (r["cell"], r["filter_seed"]) in theirs])
     if len(d) == 0:
         return "no runs pair up"
-    boot = np.random.default_rng(0).choice(d, (5000, len(d))).mean(axis=1)
-    return (f"this - that {d.mean():+.1f} mm [{np.percentile(boot, 2.5):+.1f}, "
-            f"{np.percentile(boot, 97.5):+.1f}], better in {int((d < 0).sum())}/{len(d)}")
+    low, high = bootstrap_interval(d)
+    return (f"this - that {d.mean():+.1f} mm [{low:+.1f}, {high:+.1f}], "
+            f"better in {int((d < 0).sum())}/{len(d)}")
 
 
 def main() -> None:
