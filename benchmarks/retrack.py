@@ -1,14 +1,16 @@
 """Re-track an experiment's cells with changed transition settings, paired with the same cells.
 
 Run: ``python benchmarks/retrack.py RESULTS PROTOCOL METHOD --seeds 0 1 2 ... [--repeats R]
-[--set KEY=VALUE ...] [--out FILE.json] [--against OTHER.json]``, with ``RESULTS`` the folder of
-a ``gpdmgraph experiment tracking --out RESULTS`` run. Each cell's render is tracked with that
-cell's saved model (its ``TransitionSettings`` fields replaced by ``--set``, e.g.
-``--set jump_rate=0``) and R filter seeds (the cell's seed, then seed + 1000, + 2000, ...), so
-that runs pair up across settings and across code versions. Training is not repeated: a run
-takes a few seconds, and the filter's seeds, not only the renders, spread the results (the
-filter is chaotic). ``--against`` prints the paired difference (this minus that, same cell and
-filter seed) with a 95 % bootstrap interval and how many runs got better.
+[--set KEY=VALUE ...] [--filter KEY=VALUE ...] [--out FILE.json] [--against OTHER.json]``, with
+``RESULTS`` the folder of a ``gpdmgraph experiment tracking --out RESULTS`` run. Each cell's render
+is tracked with that cell's saved model (its ``TransitionSettings`` fields replaced by ``--set``,
+e.g. ``--set jump_rate=0``), the experiment's filter settings (1000 particles; numeric fields
+replaced by ``--filter``, e.g. ``--filter heading_noise_rad=0.03``) and R filter seeds (the
+cell's seed, then seed + 1000, + 2000, ...), so that runs pair up across settings and across
+code versions. Training is not repeated: a run takes a few seconds, and the filter's seeds, not
+only the renders, spread the results (the filter is chaotic). ``--against`` prints the paired
+difference (this minus that, same cell and filter seed) with a 95 % bootstrap interval and how
+many runs got better.
 """
 
 from __future__ import annotations
@@ -30,16 +32,23 @@ from gpdmgraph.track.filter import FilterSettings, ParticleFilter
 from gpdmgraph.vision.bundle import CaptureBundle
 
 
-def overrides(pairs: list[str]) -> dict[str, float]:
-    """``KEY=VALUE`` strings -> TransitionSettings fields (typed as the field's default)."""
-    known = {f.name: type(f.default) for f in fields(TransitionSettings)}
+def overrides(pairs: list[str], settings: type, flag: str) -> dict[str, float]:
+    """``KEY=VALUE`` strings -> numeric fields of the dataclass ``settings`` (typed as the
+    field's default)."""
+    known = {f.name: type(f.default) for f in fields(settings)
+             if type(f.default) in (int, float, bool)}
     out = {}
     for pair in pairs:
         key, _, value = pair.partition("=")
         if key not in known or not value:
-            raise SystemExit(f"--set {pair!r}: expected KEY=VALUE with KEY one of "
+            raise SystemExit(f"{flag} {pair!r}: expected KEY=VALUE with KEY one of "
                              f"{', '.join(sorted(known))}")
-        out[key] = known[key](value)
+        try:
+            out[key] = (value.lower() in ("1", "true") if known[key] is bool
+                        else known[key](value))
+        except ValueError:
+            raise SystemExit(f"{flag} {pair!r}: {value!r} is not a {known[key].__name__}") \
+                from None
     return out
 
 
@@ -63,10 +72,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1, help="filter seeds per cell")
     parser.add_argument("--set", dest="settings", nargs="*", default=[], metavar="KEY=VALUE",
                         help="TransitionSettings fields to replace")
+    parser.add_argument("--filter", dest="filter_settings", nargs="*", default=[],
+                        metavar="KEY=VALUE", help="numeric FilterSettings fields to replace")
     parser.add_argument("--out", type=Path, help="write the runs here (JSON)")
     parser.add_argument("--against", type=Path, help="a JSON of an earlier --out to pair with")
     args = parser.parse_args()
-    changes = overrides(args.settings)
+    changes = overrides(args.settings, TransitionSettings, "--set")
+    filter_changes = overrides(args.filter_settings, FilterSettings, "--filter")
+    filter_settings = FilterSettings(particles=1000, **filter_changes)
     cells = args.results / "cells"
     kind = "gpdm" if args.method == "gpdm" else "graph"
     rows = []
@@ -78,7 +91,7 @@ def main() -> None:
             filter_seed = seed + 1000 * repeat
             with CaptureBundle.open(cells / f"{args.protocol}-s{seed}-bundle") as bundle, \
                     ParticleFilter(dynamics, bundle, bundle.camera,
-                                   settings=FilterSettings(particles=1000),
+                                   settings=filter_settings,
                                    rng=np.random.default_rng(filter_seed)) as pf:
                 errors = evaluate_run(pf.run())
             row = {"cell": seed, "filter_seed": filter_seed,
@@ -91,13 +104,15 @@ def main() -> None:
                   flush=True)
     means = np.array([r["mean_error_mm"] for r in rows])
     failed = sum(r["max_error_mm"] > FAILURE_MM for r in rows)
-    print(f"{args.protocol} {args.method} {changes or 'saved settings'}: mean {means.mean():.1f} "
+    what = {**changes, **filter_changes} or "saved settings"
+    print(f"{args.protocol} {args.method} {what}: mean {means.mean():.1f} "
           f"mm, median {np.median(means):.1f}, failed {failed}/{len(rows)}")
     if args.against is not None:
         print(paired(rows, json.loads(args.against.read_text())["runs"]))
     if args.out is not None:
         args.out.write_text(json.dumps({"protocol": args.protocol, "method": args.method,
-                                        "set": changes, "runs": rows}))
+                                        "set": changes, "filter": filter_changes,
+                                        "runs": rows}))
 
 
 if __name__ == "__main__":
