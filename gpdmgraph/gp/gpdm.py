@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky
-from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from gpdmgraph.atomic import write_npz
 from gpdmgraph.errors import FitError, ModelFileError
-from gpdmgraph.gp import io, kernels, linalg, objective
+from gpdmgraph.gp import io, kernels, lbfgsb, linalg, objective
 from gpdmgraph.validate import check_array, check_int
 
 FORMAT = "gpdmgraph.gpdm"
@@ -180,17 +179,17 @@ class GPDM:
 
         history: list[float] = []
 
-        def on_iter(intermediate_result) -> None:
+        def on_iter(_: np.ndarray, f: float) -> bool:
+            """After each iteration: progress, and True (stop) once the objective stalls."""
             nonlocal total_iter, stalled
             total_iter += 1
             if self.callback is not None:
                 self.callback(min(total_iter, budget), budget)
-            f = float(intermediate_result.fun)
             history.append(f)
             if (len(history) > STALL_WINDOW
                     and history[-STALL_WINDOW - 1] - f < self.tol * max(1.0, abs(f))):
                 stalled = True
-                raise StopIteration
+            return stalled
 
         stops: list[str] = []
         for _ in range(int(self.n_rounds)):
@@ -199,10 +198,9 @@ class GPDM:
             history.clear()
             stalled = False
             try:
-                res = minimize(fun, theta, jac=True, method="L-BFGS-B", bounds=bounds,
-                               callback=on_iter,
-                               options={"maxiter": int(self.max_iter), "ftol": 1e-12,
-                                        "gtol": 1e-6, "maxcor": 20})
+                res = lbfgsb.minimize_lbfgsb(fun, theta, bounds, maxiter=int(self.max_iter),
+                                             ftol=1e-12, gtol=1e-6, maxcor=20,
+                                             callback=on_iter)
                 theta = res.x
                 stops.append("stall" if stalled else "budget" if res.status == 1
                              else "converged")
