@@ -138,22 +138,66 @@ def _invert_lower(address: int, n: int, lda: int) -> None:
     """L^-1 over L for the n x n lower-triangular block at ``address`` (leading dimension lda).
 
     Blocked by halves: [[A, 0], [B, C]]^-1 = [[A^-1, 0], [-C^-1 B A^-1, C^-1]]: invert A and C
-    in place, then two triangular products on B in place.
+    in place, then two triangular products on B in place. The recursion's calls depend only on
+    (address, n, lda), so they are planned once (:func:`_inversion_plan`) and replayed: a fit
+    inverts the same buffers hundreds of times.
     """
-    if n <= LEAF:
-        ints = _Ints(n, lda)
-        _dtrtri(_L, _N, ints.addresses[0], address, ints.addresses[1], ints.addresses[2])
+    plan = _inversion_plan(address, n, lda)
+    for routine, args in plan.calls:
+        routine(*args)
+    for ints in plan.leaves:
         if ints.info != 0:
             raise np.linalg.LinAlgError(f"singular triangular factor (trtri info={ints.info})")
+
+
+class _Plan:
+    """The LAPACK/BLAS calls of one blocked inverse, in order, with the argument sets they
+    point into (held here so their addresses stay valid) and those of the ``trtri`` leaves,
+    whose info words LAPACK writes. Two threads never invert the same block at once, so a plan
+    serves one call at a time; plans of different blocks share nothing."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple] = []
+        self.held: list[_Ints] = []
+        self.leaves: list[_Ints] = []
+
+
+_PLANS: dict[tuple[int, int, int], _Plan] = {}
+_PLANS_KEPT = 32
+"""Plans kept (a fit uses two; the cache is emptied when it would grow past this)."""
+
+
+def _inversion_plan(address: int, n: int, lda: int) -> _Plan:
+    """The plan of the blocked inverse of the n x n lower block at ``address`` (cached)."""
+    key = (address, n, lda)
+    plan = _PLANS.get(key)
+    if plan is None:
+        plan = _Plan()
+        _plan_inverse(address, n, lda, plan)
+        if len(_PLANS) >= _PLANS_KEPT:
+            _PLANS.clear()
+        _PLANS[key] = plan
+    return plan
+
+
+def _plan_inverse(address: int, n: int, lda: int, plan: _Plan) -> None:
+    """Append the calls inverting the n x n lower block at ``address`` (see _invert_lower)."""
+    if n <= LEAF:
+        ints = _Ints(n, lda)
+        plan.held.append(ints)
+        plan.leaves.append(ints)
+        plan.calls.append((_dtrtri, (_L, _N, ints.addresses[0], address, ints.addresses[1],
+                                     ints.addresses[2])))
         return
     h = n // 2
     a, b, c = address, address + 8 * h, address + 8 * (h + h * lda)
-    _invert_lower(a, h, lda)
-    _invert_lower(c, n - h, lda)
+    _plan_inverse(a, h, lda, plan)
+    _plan_inverse(c, n - h, lda, plan)
     ints = _Ints(n - h, h, lda)
+    plan.held.append(ints)
     m, k, ld = ints.addresses[:3]
-    _dtrmm(_L, _L, _N, _N, m, k, _MINUS_ONE, c, ld, b, ld)  # B <- -C^-1 B
-    _dtrmm(_R, _L, _N, _N, m, k, _ONE, a, ld, b, ld)  # B <- B A^-1
+    plan.calls.append((_dtrmm, (_L, _L, _N, _N, m, k, _MINUS_ONE, c, ld, b, ld)))  # -C^-1 B
+    plan.calls.append((_dtrmm, (_R, _L, _N, _N, m, k, _ONE, a, ld, b, ld)))  # B A^-1
 
 
 def invert_lower_inplace(F: np.ndarray) -> None:
