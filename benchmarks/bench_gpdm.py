@@ -1,20 +1,23 @@
 """GPDM learning speed: our GPDM against GPy's GPLVM on the same poses, interleaved in one run.
 
 Both models get the same standardised poses (CMU 07_01 + 07_02 at 60 Hz, N = 323, D = 62), the
-same latent dimension (d = 3), the same threads and the same optimiser (scipy's L-BFGS-B; GPy
-supplies its GPLVM's objective and gradient, with its own kernel RBF + bias and PCA
-initialisation). "Threads" means cores either may use: with 1, both run every BLAS call on one
-thread; with 2, ours evaluates its mapping and dynamics terms side by side (``n_threads=2``,
-each BLAS call still on one thread) and GPy's BLAS gets 2 threads (GPy has nothing else to run
-in parallel). Printed:
+same latent dimension (d = 3), the same threads and the same optimiser, scipy's compiled
+L-BFGS-B with the same options (GPy supplies its GPLVM's objective and gradient, with its own
+kernel RBF + bias and PCA initialisation). Ours drives that compiled core through its own loop
+(``gp.lbfgsb``: the steps of ``scipy.optimize.minimize`` to the bit, less Python per
+iteration); GPy runs through ``scipy.optimize.minimize``, as GPy's own ``optimize`` does, and
+once more through our loop, to show what the loop alone is worth to it. "Threads" means cores
+either may use: with 1, both run every BLAS call on one thread; with 2, ours evaluates its
+mapping and dynamics terms side by side (``n_threads=2``, each BLAS call still on one thread)
+and GPy's BLAS gets 2 threads (GPy has nothing else to run in parallel). Printed:
 
 * the library versions, and the load average before and after (other jobs share the cores);
 * **same budget**, for each ``--threads`` setting: both given the same L-BFGS iteration budget
   (ours 3 rounds of ``max_iter``, the W weights solved between rounds; GPy one run), ours once
   with its default stall rule (a round ends when the objective stops falling) and once with it
-  off (the whole budget spent); repeated ``--repeats`` times, the fits alternating, wall-clock
-  (min / median) and CPU time (``time.process_time``, all threads, min) for each, per
-  iteration, and the ratios;
+  off (the whole budget spent), GPy through ``minimize`` and through our loop; repeated
+  ``--repeats`` times, the fits alternating, wall-clock (min / median) and CPU time
+  (``time.process_time``, all threads, min) for each, per iteration, and the ratios;
 * **own convergence**: ours with its default stall rule and a large budget; GPy with GPy's own
   L-BFGS-B defaults (paramz: ``fmin_l_bfgs_b`` factr 1e7, pgtol 1e-5, m = 10) and a large budget;
 * for every fit of ours, the iterations, whether the stall rule stopped it, the objective and
@@ -51,6 +54,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 from gpdmgraph import datasets
 from gpdmgraph.gp import GPDM, objective
 from gpdmgraph.gp.gpdm import LOG_ALPHA_INIT, LOG_BETA_INIT, _dynamics_indices, _whitened_pca
+from gpdmgraph.gp.lbfgsb import minimize_lbfgsb
 from gpdmgraph.gp.linalg import Buffers
 from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.motion.skeleton import marker_error
@@ -86,15 +90,22 @@ def fit_ours(seqs: list[np.ndarray], max_iter: int, tol: float, threads: int = 1
                 n_threads=threads).fit(seqs)
 
 
-def fit_gpy(Ys: np.ndarray, options: dict, threads: int = 1) -> dict:
+def fit_gpy(Ys: np.ndarray, options: dict, threads: int = 1, lean: bool = False) -> dict:
     """GPy's GPLVM (d = 3) on standardised poses Ys by scipy's L-BFGS-B, ``threads`` BLAS
-    threads."""
+    threads: through ``scipy.optimize.minimize``, or with ``lean`` through our fit's loop."""
     import GPy
 
     with threadpool_limits(limits=threads, user_api="blas"):
         model = GPy.models.GPLVM(Ys, 3)
-        res = minimize(model._objective_grads, model.optimizer_array.copy(), jac=True,
-                       method="L-BFGS-B", options=options)
+        x0 = model.optimizer_array.copy()
+        if lean:
+            res = minimize_lbfgsb(model._objective_grads, x0, [(None, None)] * len(x0),
+                                  maxiter=options["maxiter"], ftol=options["ftol"],
+                                  gtol=options["gtol"], maxcor=options["maxcor"],
+                                  maxfun=options["maxfun"])
+        else:
+            res = minimize(model._objective_grads, x0, jac=True, method="L-BFGS-B",
+                           options=options)
         model.optimizer_array = res.x
     return {"nit": int(res.nit), "nfev": int(res.nfev), "objective": float(res.fun),
             "converged": res.status == 0}
@@ -122,7 +133,8 @@ def same_budget(spec, seqs, Ys, max_iter: int, repeats: int, threads: int) -> di
                "maxcor": 20}
     runs = {"ours": (lambda: fit_ours(seqs, max_iter, GPDM().tol, threads)),
             "ours, stall rule off": (lambda: fit_ours(seqs, max_iter, 0.0, threads)),
-            "GPy GPLVM": (lambda: fit_gpy(Ys, options, threads))}
+            "GPy GPLVM": (lambda: fit_gpy(Ys, options, threads)),
+            "GPy GPLVM, our loop": (lambda: fit_gpy(Ys, options, threads, lean=True))}
     walls: dict[str, list[float]] = {name: [] for name in runs}
     cpus: dict[str, list[float]] = {name: [] for name in runs}
     results: dict[str, object] = {}
@@ -140,11 +152,12 @@ def same_budget(spec, seqs, Ys, max_iter: int, repeats: int, threads: int) -> di
                     f"objective {result['objective']:.1f}")
         print(f"  {name:21s}: {summary(walls[name])} wall, {min(cpus[name]):.2f} s CPU "
               f"({min(cpus[name]) / iters * 1e3:.1f} ms CPU per iteration); {what}")
-    gpy_wall, gpy_cpu = walls["GPy GPLVM"], cpus["GPy GPLVM"]
-    for name in ("ours", "ours, stall rule off"):
-        print(f"  speed ratio GPy / {name}: {min(gpy_wall) / min(walls[name]):.2f}x (min wall), "
-              f"{np.median(gpy_wall) / np.median(walls[name]):.2f}x (median wall), "
-              f"{min(gpy_cpu) / min(cpus[name]):.2f}x (min CPU)")
+    for gpy in ("GPy GPLVM", "GPy GPLVM, our loop"):
+        gpy_wall, gpy_cpu = walls[gpy], cpus[gpy]
+        for name in ("ours", "ours, stall rule off"):
+            print(f"  speed ratio {gpy} / {name}: {min(gpy_wall) / min(walls[name]):.2f}x "
+                  f"(min wall), {np.median(gpy_wall) / np.median(walls[name]):.2f}x (median "
+                  f"wall), {min(gpy_cpu) / min(cpus[name]):.2f}x (min CPU)")
     return walls
 
 
