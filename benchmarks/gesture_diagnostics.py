@@ -3,6 +3,7 @@
 On an experiment's saved cells (``gpdmgraph experiment tracking --out RESULTS``; same models,
 renders and filter seeds as ``benchmarks/retrack.py``):
 
+0. **training**: how far each test pose lies from the nearest training pose (mm and Eq. 8).
 1. **scores**: every frame, the log-likelihood (the filter's own, on that frame) of the truth
    (the true markers), of the best particle, of the particle nearest the truth and of the
    estimate (the weighted mean markers), with the errors (mm) and the best particle's heading
@@ -18,24 +19,30 @@ renders and filter seeds as ``benchmarks/retrack.py``):
    the vertical, so how sharply the likelihood pins the heading of a turning body.
 
     python benchmarks/gesture_diagnostics.py RESULTS [--protocol gesture] [--method graph]
-        [--cells 0 1 2] [--every 5] [--parts scores coordinates heading]
+        [--cells 0 1 2] [--every 5] [--parts training scores coordinates heading]
+        [--filter KEY=VALUE ...]
+
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from retrack import overrides
 
 from gpdmgraph.graph import dynamics_for
 from gpdmgraph.graph.io import load_model
 from gpdmgraph.motion.features import ROOT_TERMS
 from gpdmgraph.track.evaluate import marker_errors
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, fit_root
+from gpdmgraph.track.filter import FilterSettings, ParticleFilter, fit_root, true_poses
 from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.likelihood import likelihood_terms, log_likelihood
 
+SETTINGS = FilterSettings(particles=1000)
+"""The filter's settings in every part (``--filter`` replaces fields)."""
 TURNS_RAD = (-np.pi, -1.0, -0.5, -0.25, -0.1, 0.1, 0.25, 0.5, 1.0)
 
 
@@ -57,7 +64,7 @@ class ScoringFilter(ParticleFilter):
     def _likelihood(self) -> None:
         super()._likelihood()
         st, t = self._state, self.frame
-        obs = self._observation_at(t) if not hasattr(self, "_last_obs") else self._last_obs
+        obs = self._last_obs
         truth = self.truth_markers[t]
         candidates = np.concatenate([truth[None], self._pending["markers"][None],
                                      st["markers"]])
@@ -70,9 +77,13 @@ class ScoringFilter(ParticleFilter):
         if not hasattr(self, "_root_path"):
             self._root_path = true_root_path(self)
         heading = self._root_path[1][t]
+        turned = self.spec.markers(st["poses"], st["ground"], np.full(len(errors), heading))
+        at_true_heading = log_likelihood(turned, obs, self.camera, self.body,
+                                         self.settings.likelihood)
         self.scores = getattr(self, "scores", [])
         self.scores.append({
             "truth": ll[0], "estimate": ll[1], "best": particle_ll[best],
+            "best_at_true_heading": float(at_true_heading.max()),
             "nearest": particle_ll[nearest], "err_estimate": float(marker_errors(
                 self._pending["markers"][None], truth[None])[0]),
             "err_best": errors[best], "err_nearest": errors[nearest],
@@ -125,17 +136,19 @@ def scores(results: Path, protocol: str, method: str, cell: int, every: int,
            lost_mm: float) -> list[str]:
     dynamics, path = open_cell(results, protocol, method, cell)
     with CaptureBundle.open(path) as bundle, \
-            ScoringFilter(dynamics, bundle, bundle.camera, settings=FilterSettings(particles=1000),
+            ScoringFilter(dynamics, bundle, bundle.camera, settings=SETTINGS,
                           rng=np.random.default_rng(cell)) as pf:
         pf.run()
         rows = pf.scores
     lines = [f"{protocol} {method} cell {cell} (filter seed {cell}): log-likelihood truth / best "
-             "/ nearest / estimate; error (mm) estimate / best / nearest; heading of best and "
-             "nearest minus true (rad); heading rate true / best (rad/s)"]
+             "/ nearest / estimate / best of the particles' poses put at the true heading; error "
+             "(mm) estimate / best / nearest; heading of best and nearest minus true (rad); "
+             "heading rate true / best (rad/s)"]
     for t, r in enumerate(rows):
         if t % every == 0:
             lines.append(f"  {t:3d}  {r['truth']:7.2f} {r['best']:7.2f} {r['nearest']:7.2f} "
-                         f"{r['estimate']:7.2f}   {r['err_estimate']:5.0f} {r['err_best']:5.0f} "
+                         f"{r['estimate']:7.2f} {r['best_at_true_heading']:7.2f}   "
+                         f"{r['err_estimate']:5.0f} {r['err_best']:5.0f} "
                          f"{r['err_nearest']:5.0f}   {r['heading_best']:+5.2f} "
                          f"{r['heading_nearest']:+5.2f}   {r['rate_truth']:+5.2f} "
                          f"{r['rate_best']:+5.2f}")
@@ -164,7 +177,7 @@ def coordinates(results: Path, protocol: str, method: str, cells: list[int]) -> 
             dynamics, path = open_cell(results, protocol, method, cell)
             with CaptureBundle.open(path) as bundle:
                 pf = TrueCoordinateFilter(dynamics, bundle, bundle.camera,
-                                          settings=FilterSettings(particles=1000),
+                                          settings=SETTINGS,
                                           rng=np.random.default_rng(cell))
                 pf.coordinate = coordinate
                 with pf:
@@ -180,7 +193,8 @@ def coordinates(results: Path, protocol: str, method: str, cells: list[int]) -> 
 def heading(results: Path, protocol: str, cell: int, every: int) -> list[str]:
     dynamics, path = open_cell(results, protocol, "gpdm", cell)
     with CaptureBundle.open(path) as bundle:
-        pf = ParticleFilter(dynamics, bundle, bundle.camera, rng=np.random.default_rng(cell))
+        pf = ParticleFilter(dynamics, bundle, bundle.camera, settings=SETTINGS,
+                            rng=np.random.default_rng(cell))
         with pf:
             pf.init()
             ground, head = true_root_path(pf)
@@ -202,6 +216,32 @@ def heading(results: Path, protocol: str, cell: int, every: int) -> list[str]:
     return lines
 
 
+def training(results: Path, protocol: str, cell: int, every: int) -> list[str]:
+    """How far each test pose lies from the model's nearest training pose: mm (15 markers,
+    pelvis-relative, both at heading 0) and Eq. 8."""
+    dynamics, path = open_cell(results, protocol, "graph", cell)
+    with CaptureBundle.open(path) as bundle:
+        poses = true_poses(bundle.truth, dynamics.spec)
+    spec, train = dynamics.spec, dynamics.training_poses()
+
+    def relative(x: np.ndarray) -> np.ndarray:
+        m = spec.markers(x, np.zeros((len(x), 2)), np.zeros(len(x)))
+        return m - m[:, :1]
+
+    mm = np.linalg.norm(relative(poses)[:, None] - relative(train)[None], axis=-1).mean(-1)
+    eq8 = dynamics._distances(dynamics._quats, spec.joint_quaternions(poses))
+    near_mm, near_eq8 = mm.min(axis=1), eq8.min(axis=1)
+    lines = [f"{protocol} cell {cell}: nearest training pose to each test pose, mm / Eq. 8; "
+             "true heading rate (rad/s)"]
+    lines += [f"  {t:3d}  {near_mm[t]:5.0f} {near_eq8[t]:6.3f}  {poses[t, -1]:+5.2f}"
+              for t in range(0, len(poses), every)]
+    fast = np.abs(poses[:, -1]) > 4.0
+    lines.append(f"  median over the test {np.median(near_mm):.0f} mm / {np.median(near_eq8):.3f}"
+                 f"; where |heading rate| > 4 rad/s {np.median(near_mm[fast]):.0f} mm / "
+                 f"{np.median(near_eq8[fast]):.3f}")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("results", type=Path, help="a `gpdmgraph experiment tracking` folder")
@@ -210,9 +250,16 @@ def main() -> None:
     parser.add_argument("--cells", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--every", type=int, default=5, help="print every N-th frame")
     parser.add_argument("--lost-mm", type=float, default=100.0)
-    parser.add_argument("--parts", nargs="+", default=["scores", "coordinates", "heading"],
-                        choices=("scores", "coordinates", "heading"))
+    parser.add_argument("--parts", nargs="+",
+                        default=["training", "scores", "coordinates", "heading"],
+                        choices=("training", "scores", "coordinates", "heading"))
+    parser.add_argument("--filter", dest="changes", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="numeric FilterSettings fields to replace (e.g. relocate_share=0)")
     args = parser.parse_args()
+    global SETTINGS
+    SETTINGS = replace(SETTINGS, **overrides(args.changes, FilterSettings, "--filter"))
+    if "training" in args.parts:
+        print("\n".join(training(args.results, args.protocol, args.cells[0], args.every)))
     if "scores" in args.parts:
         for cell in args.cells:
             print("\n".join(scores(args.results, args.protocol, args.method, cell, args.every,
