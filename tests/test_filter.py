@@ -26,7 +26,7 @@ from gpdmgraph.vision.bundle import CaptureBundle
 FRAMES = 24
 STILL = FilterSettings(particles=200, ground_noise_mm=0.0, heading_noise_rad=0.0,
                        init_ground_noise_mm=0.0, init_heading_noise_rad=0.0, speed_noise=0.0,
-                       init_speed_spread=0.0)
+                       init_speed_spread=0.0, relocate_share=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -184,7 +184,7 @@ def test_speed_scales_multiply_the_ground_step_and_start_at_one_without_spread(c
     pf.init()
     assert np.all(pf.state.speed == 1.0)
     walk = replay_filter(capture, FilterSettings(particles=400, speed_noise=0.05,
-                                                  init_speed_spread=0.0))
+                                                  init_speed_spread=0.0, relocate_share=0.0))
     walk.init()
     assert np.all(walk.state.speed == 1.0)
     for _ in STAGES:
@@ -251,3 +251,43 @@ def test_the_compiled_kernels_are_ready_after_init_and_no_frame_compiles_more(ca
     for _ in range(3):
         pf.step()
     assert (len(cone_costs.signatures), len(planned_positions.signatures)) == ready
+
+
+def test_relocation_turns_and_shifts_only_its_share_of_the_roots(capture):
+    settings = FilterSettings(particles=2000, ground_noise_mm=0.0, heading_noise_rad=0.0,
+                              speed_noise=0.0, relocate_share=0.1, relocate_ground_mm=200.0)
+    pf = replay_filter(capture, settings)
+    pf.init()
+    for _ in range(3):     # likelihood, resampling, inter-transition
+        pf.step_stage()
+    before = pf.state
+    pf.step_stage()        # intra-transition: the decoded root move, then the relocation
+    after = pf.state
+    moved, turned = move_roots(before.poses, before.ground, before.heading, pf.spec.fps,
+                               before.speed)
+    turn = after.heading - turned
+    shift = np.linalg.norm(after.ground - moved, axis=1)
+    relocated = np.abs(turn) > 1e-12
+    assert relocated.mean() == pytest.approx(0.1, abs=0.02)
+    assert np.all(shift[~relocated] < 1e-9) and np.median(shift[relocated]) > 100.0
+    assert np.abs(turn).max() <= np.pi and np.abs(turn[relocated]).mean() > 1.2
+    with pytest.raises(ValueError, match="relocate_share"):
+        replay_filter(capture, FilterSettings(relocate_share=1.5))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_body_started_at_a_wrong_heading_is_found_again_only_with_relocation(capture, seed):
+    """The true poses replayed from a start 0.8 rad off: the diffusion alone never turns the
+    root back (the body walks off the wrong way), the relocated particles find it."""
+    _, motion, spec, _, _, truth = capture
+    poses = spec.encode(motion)
+    start = fit_root(spec.markers(poses[:1], np.zeros((1, 2)), np.zeros(1))[0], truth.markers[0])
+    wrong = RootStart(start.x, start.z, start.heading + 0.8)
+    errors = {}
+    for share in (0.0, 0.05):
+        pf = replay_filter(capture, FilterSettings(particles=200, relocate_share=share), seed)
+        pf.init(poses[0], wrong)
+        errors[share] = pf.run()["error_mm"]
+    assert errors[0.0][0] > 100.0 and errors[0.05][0] > 100.0
+    assert errors[0.0][-5:].min() > 200.0
+    assert errors[0.05][-5:].mean() < 60.0

@@ -28,8 +28,13 @@ def setup(walk60, walk60_b, tmp_path_factory):
 
 
 def _track(model, bundle, seed):
+    """Without the root's relocation: these tests are about the models' jumps, and at 300
+    particles this render's runs are bimodal (about 15 mm or 70-80 mm, 2 of 6 filter seeds
+    lost with or without the relocation, other seeds), so the relocation's random draws would
+    only pick which seeds pass."""
     with CaptureBundle.open(bundle) as b:
-        pf = ParticleFilter(model, b, b.camera, settings=FilterSettings(particles=300),
+        pf = ParticleFilter(model, b, b.camera,
+                            settings=FilterSettings(particles=300, relocate_share=0.0),
                             rng=np.random.default_rng(seed))
         return pf.run(method=model.method, seed=seed)
 

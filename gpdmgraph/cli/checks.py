@@ -57,6 +57,7 @@ RULES: dict[str, Callable[[Any, str], Any]] = {
     "speed_noise": Number(0.0, 1.0),
     "speed_spread": Number(0.0, 3.0),
     "ground_noise": Number(0.0, 1000.0),
+    "relocate_share": Number(0.0, 1.0),
 }
 """Option name (argparse ``dest``) -> check of its value."""
 

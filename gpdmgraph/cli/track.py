@@ -42,6 +42,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--ground-noise", type=float, default=defaults.ground_noise_mm,
                         metavar="MM", help="per-frame diffusion of each particle's position on "
                                            f"the ground (default {defaults.ground_noise_mm} mm)")
+    parser.add_argument("--relocate-share", type=float, default=defaults.relocate_share,
+                        metavar="S", help="share of the particles whose root is re-proposed "
+                                          "each frame (heading turned at random, ground moved "
+                                          f"{defaults.relocate_ground_mm:.0f} mm), so a body "
+                                          "lost at a wrong heading is found again (default "
+                                          f"{defaults.relocate_share}; 0: off)")
     parser.add_argument("--no-height-calibration", action="store_true",
                         help="keep the model's own floor level instead of matching its lowest "
                              "ankle to the initial pose's")
@@ -58,12 +64,14 @@ def run(args: argparse.Namespace) -> dict:
     if args.particles < 1 or args.annealing < 1:
         raise InputError("--particles and --annealing must be at least 1")
     for flag, value in (("--speed-noise", args.speed_noise), ("--speed-spread", args.speed_spread),
-                        ("--ground-noise", args.ground_noise)):
+                        ("--ground-noise", args.ground_noise),
+                        ("--relocate-share", args.relocate_share)):
         if not value >= 0:
             raise InputError(f"{flag} must be a number >= 0, got {value}")
     settings = FilterSettings(particles=args.particles, annealing_layers=args.annealing,
                               speed_noise=args.speed_noise, init_speed_spread=args.speed_spread,
                               ground_noise_mm=args.ground_noise,
+                              relocate_share=args.relocate_share,
                               calibrate_height=not args.no_height_calibration)
     initial = InitialPose.load(args.init_pose) if args.init_pose else None
     with CaptureBundle.open(args.bundle) as bundle:

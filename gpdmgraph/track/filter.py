@@ -59,6 +59,19 @@ class FilterSettings:
     position (x and z), on top of the move by the decoded velocity."""
     heading_noise_rad: float = 0.01
     """Standard deviation (rad) of the per-frame diffusion of each particle's heading."""
+    relocate_share: float = 0.05
+    """Share of the particles whose root is also re-proposed each frame: the heading turned by
+    an angle drawn uniformly within ``relocate_heading_rad`` (the whole circle), the ground
+    shifted by ``relocate_ground_mm``. The root's motion is then a mixture of the decoded
+    motion and a relocation, so a body whose turn the model cannot decode (gesture v2's spin,
+    whose poses lie 50-120 mm from every training pose) is found again once its poses are back
+    in the model, instead of being lost for good at a wrong heading. 0 turns it off."""
+    relocate_heading_rad: float = np.pi
+    """Half-width (rad) of the uniform turn of a relocated particle's heading."""
+    relocate_ground_mm: float = 200.0
+    """Standard deviation (mm) of the ground shift (x and z) of a relocated particle. With the
+    heading only (0) gesture v2 was found again later (paired on Table 3's cells: graph 277 mm
+    against 209 with 200 mm, switching 310 against 171)."""
     speed_noise: float = 0.01
     """Per-frame standard deviation of the random walk of each particle's log speed scale.
     The root moves by the decoded ground velocity times the particle's speed scale: a model
@@ -183,6 +196,8 @@ class ParticleFilter:
             raise TypeError("model does not implement the DynamicsModel protocol")
         if settings.particles < 1 or settings.annealing_layers < 1:
             raise ValueError("particles and annealing_layers must be at least 1")
+        if not (0.0 <= settings.relocate_share <= 1.0 and settings.relocate_ground_mm >= 0.0):
+            raise ValueError("relocate_share must lie in [0, 1] and relocate_ground_mm be >= 0")
         self.model = model
         self.spec = model.spec
         self.observations = observations
@@ -492,6 +507,12 @@ class ParticleFilter:
                                                  self.spec.fps, np.exp(st["log_speed"]))
         st["ground"] = st["ground"] + self.rng.normal(0.0, s.ground_noise_mm, (n, 2))
         st["heading"] = st["heading"] + self.rng.normal(0.0, s.heading_noise_rad, n)
+        if s.relocate_share > 0.0:
+            relocate = self.rng.random(n) < s.relocate_share
+            k = int(relocate.sum())
+            st["heading"][relocate] += self.rng.uniform(-s.relocate_heading_rad,
+                                                         s.relocate_heading_rad, k)
+            st["ground"][relocate] += self.rng.normal(0.0, s.relocate_ground_mm, (k, 2))
 
     def _mapping(self) -> None:
         self._map()
