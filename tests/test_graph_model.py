@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from gpdmgraph import datasets
 from gpdmgraph.errors import InputError
 from gpdmgraph.gp import GPDM
 from gpdmgraph.graph import (
@@ -24,9 +25,12 @@ from gpdmgraph.motion.features import FeatureSpec
 
 
 @pytest.fixture(scope="module")
-def data(walk60, walk60_b):
-    spec = FeatureSpec.fit([walk60, walk60_b])
-    return spec, [spec.encode(walk60)[:90], spec.encode(walk60_b)[:90]]
+def data():
+    """The first 90 frames of 07_01 and 07_02 as captured, not levelled: their floor rises 19 mm
+    per metre, and that makes them segment into at least 3 spaces with links (levelled: 2)."""
+    walk, walk_b = (datasets.load(name, fps=60, level=False) for name in ("07_01", "07_02"))
+    spec = FeatureSpec.fit([walk, walk_b])
+    return spec, [spec.encode(walk)[:90], spec.encode(walk_b)[:90]]
 
 
 @pytest.fixture(scope="module")

@@ -65,11 +65,57 @@ def _replay(turning, floor: float | None, seed: int) -> tuple[float, float]:
 
 
 def test_the_sanity_mode_follows_a_person_who_steps_and_turns(turning):
-    """With the true poses the root is all that can go wrong. Soles that went below the floor
-    when the person crouched pulled the body away from the camera through the ground-contact
-    term (root 39 mm off on average); stopped at the floor, 26-27 mm (seeds 0-2)."""
+    """With the true poses the root is all that can go wrong. On the take as captured, soles
+    that went below the floor when the person crouched pulled the body away from the camera
+    through the ground-contact term (root 39 mm off on average; stopped at the floor, 26-27 mm).
+    Levelled (``datasets.load``), the crouch stays above the floor: 24.4-25.8 mm stopped at the
+    floor, 25.7-26.4 without (seeds 0-2)."""
     on_floor = np.array([_replay(turning, 0.0, seed) for seed in (0, 1, 2)])
     below = np.array([_replay(turning, None, seed) for seed in (0, 1, 2)])
     assert np.all(on_floor[:, 0] < 36.0), on_floor
     assert np.all(on_floor[:, 1] < 8.0), on_floor                  # the poses are the truth
-    assert below[:, 0].mean() - on_floor[:, 0].mean() > 8.0, (on_floor, below)
+    assert below[:, 0].mean() - on_floor[:, 0].mean() > 0.0, (on_floor, below)
+
+
+def test_level_floor_takes_out_a_tilt_of_the_capture_floor():
+    """CMU's walking take rises about 19 mm per metre along the walk; levelled, its foot
+    contacts lie flat, and tilting the levelled take again by a known slope is undone."""
+    from gpdmgraph import datasets
+    from gpdmgraph.motion.level import floor_contacts, floor_gradient, level_floor
+    from gpdmgraph.motion.rotations import matrix_to_quat, quat_multiply, rotvec_to_matrix
+
+    raw = datasets.load("07_05", 60.0, level=False)
+    assert 15.0 < 1000 * floor_gradient(floor_contacts(raw))[1] < 25.0
+    flat = level_floor(raw)
+    contacts = floor_contacts(flat)
+    assert np.abs(1000 * floor_gradient(contacts)).max() < 2.0
+    assert contacts[:, 1].std() < 0.25 * floor_contacts(raw)[:, 1].std()
+    bones = np.linalg.norm(np.diff(raw.joint_positions()[:, :3], axis=1), axis=-1)
+    assert np.allclose(np.linalg.norm(np.diff(flat.joint_positions()[:, :3], axis=1), axis=-1),
+                       bones)
+
+    tilt = rotvec_to_matrix(np.array([-0.03, 0.0, 0.0]))       # z rises 30 mm per metre
+    frame = flat.skeleton.axes[0]
+    turn = matrix_to_quat(frame.T @ tilt @ frame)
+    rotations = flat.rotations.copy()
+    rotations[:, 0] = quat_multiply(np.broadcast_to(turn, rotations[:, 0].shape),
+                                    rotations[:, 0])
+    tilted = replace(flat, root_positions=flat.root_positions @ tilt.T, rotations=rotations)
+    assert 25.0 < 1000 * floor_gradient(floor_contacts(tilted))[1] < 35.0
+    back = level_floor(tilted)
+    assert np.abs(back.joint_positions() - flat.joint_positions()).max() < 5.0
+
+
+def test_level_floor_keeps_what_measures_no_floor():
+    """Contacts within a metre measure no slope, and a plane that explains little of the
+    contacts' heights (HDM05's jogging clips run in circles) is not a floor's: both motions
+    are returned as they are."""
+    from gpdmgraph import datasets
+    from gpdmgraph.motion.level import MIN_EXPLAINED, floor_contacts, floor_plane, level_floor
+
+    still = datasets.load("135_06", 60.0, level=False).select(1, 60)
+    assert np.ptp(floor_contacts(still)[:, [0, 2]], axis=0).max() < 1000.0
+    assert level_floor(still) is still
+    jog = datasets.load("jog_014", 60.0, level=False)
+    assert floor_plane(floor_contacts(jog))[1] < MIN_EXPLAINED
+    assert level_floor(jog) is jog

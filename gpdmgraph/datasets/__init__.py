@@ -12,6 +12,7 @@ from pathlib import Path
 
 from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
+from gpdmgraph.motion.level import level_floor
 
 DATA_DIR = Path(__file__).resolve().parent
 
@@ -50,10 +51,15 @@ def path(name: str) -> Path:
     return DATA_DIR / FILES[key]
 
 
-def load(name: str, fps: float | None = None) -> Motion:
-    """A bundled motion by short name, resampled to ``fps`` when given (120 -> 60 Hz)."""
+def load(name: str, fps: float | None = None, level: bool = True) -> Motion:
+    """A bundled motion by short name, resampled to ``fps`` when given (120 -> 60 Hz).
+
+    ``level`` rotates the take so that its feet's floor contacts lie on a level plane
+    (:func:`~gpdmgraph.motion.level.level_floor`): CMU's walking takes rise about 20 mm per
+    metre, which the renders' level floor turns into feet floating 0-100 mm above it."""
     motion = load_motion(path(name))
-    return motion if fps is None else motion.resample(fps)
+    motion = motion if fps is None else motion.resample(fps)
+    return level_floor(motion) if level else motion
 
 
 @dataclass(frozen=True)
