@@ -255,7 +255,8 @@ def test_the_compiled_kernels_are_ready_after_init_and_no_frame_compiles_more(ca
 
 def test_relocation_turns_and_shifts_only_its_share_of_the_roots(capture):
     settings = FilterSettings(particles=2000, ground_noise_mm=0.0, heading_noise_rad=0.0,
-                              speed_noise=0.0, relocate_share=0.1, relocate_ground_mm=200.0)
+                              speed_noise=0.0, relocate_share=0.1, relocate_ground_mm=200.0,
+                              relocate_adaptive=False)
     pf = replay_filter(capture, settings)
     pf.init()
     for _ in range(3):     # likelihood, resampling, inter-transition
@@ -285,9 +286,41 @@ def test_a_body_started_at_a_wrong_heading_is_found_again_only_with_relocation(c
     wrong = RootStart(start.x, start.z, start.heading + 0.8)
     errors = {}
     for share in (0.0, 0.05):
-        pf = replay_filter(capture, FilterSettings(particles=200, relocate_share=share), seed)
+        settings = FilterSettings(particles=200, relocate_share=share, relocate_adaptive=False)
+        pf = replay_filter(capture, settings, seed)
         pf.init(poses[0], wrong)
         errors[share] = pf.run()["error_mm"]
     assert errors[0.0][0] > 100.0 and errors[0.05][0] > 100.0
     assert errors[0.0][-5:].min() > 200.0
     assert errors[0.05][-5:].mean() < 60.0
+
+
+def test_adaptive_relocation_leaves_a_tracked_body_alone(capture):
+    """The true poses from the true start: the likelihood never falls, so no particle is
+    relocated and the run is the one without relocation, draw for draw."""
+    runs = [replay_filter(capture, FilterSettings(particles=200, relocate_share=share)).run()
+            for share in (0.05, 0.0)]
+    assert np.array_equal(runs[0]["error_mm"], runs[1]["error_mm"])
+    assert runs[0]["error_mm"].mean() < 30.0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_adaptive_relocation_finds_a_body_knocked_off_its_heading(capture, seed):
+    """Tracked well for 3 frames, then every particle's heading turned 0.8 rad (as a spin the
+    model cannot decode leaves them): the mean likelihood falls, relocation starts, and the
+    body is found again by the last frame; without relocation it stays lost."""
+    ends = {}
+    for share in (0.0, 0.05):
+        pf = replay_filter(capture, FilterSettings(particles=1000, relocate_share=share), seed)
+        pf.init()
+        for _ in range(3):
+            pf.step()
+        pf._state["heading"] = pf._state["heading"] + 0.8   # the knock (no public setter)
+        pf._map()
+        while not pf.done:
+            pf.step()
+        errors = np.array([np.linalg.norm(r.estimate_markers - m, axis=1).mean()
+                           for r, m in zip(pf.records, pf.truth_markers, strict=True)])
+        ends[share] = errors[-5:]
+    assert ends[0.0].min() > 150.0
+    assert ends[0.05][-1] < 60.0 and ends[0.05].mean() < 0.5 * ends[0.0].mean()

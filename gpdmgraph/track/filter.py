@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
+from scipy.special import logsumexp
 from threadpoolctl import ThreadpoolController
 
 from gpdmgraph.errors import BundleError
@@ -47,6 +48,10 @@ from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.likelihood import LikelihoodSettings, log_likelihood, warm_up
 from gpdmgraph.vision.observe import Observation, ObserveSettings
 
+RELOCATE_FAST, RELOCATE_SLOW = 0.5, 0.05
+"""Update rates of the fast and slow running averages of the mean likelihood (about 2 and 20
+frames) that set the adaptive relocation share."""
+
 
 @dataclass(frozen=True)
 class FilterSettings:
@@ -65,7 +70,19 @@ class FilterSettings:
     shifted by ``relocate_ground_mm``. The root's motion is then a mixture of the decoded
     motion and a relocation, so a body whose turn the model cannot decode (gesture v2's spin,
     whose poses lie 50-120 mm from every training pose) is found again once its poses are back
-    in the model, instead of being lost for good at a wrong heading. 0 turns it off."""
+    in the model, instead of being lost for good at a wrong heading. 0 turns it off. With
+    ``relocate_adaptive`` this is the largest share, reached only while the body looks lost."""
+    relocate_adaptive: bool = True
+    """Relocate only while the particles' mean likelihood falls short of its recent best, as
+    augmented Monte Carlo localisation does (Thrun, Burgard and Fox, Probabilistic Robotics,
+    section 8.3.5): the share is ``relocate_share * max(0, 1 - w_fast / w_slow * e^margin)``,
+    with ``w_fast`` and ``w_slow`` running averages of the mean likelihood over about 2 and 20
+    frames and ``margin`` = ``relocate_margin``. A body that is tracked well keeps its particles
+    (a constant share put a second cluster along the line of sight on jogging); False relocates
+    ``relocate_share`` every frame."""
+    relocate_margin: float = 2.0
+    """Log-likelihood units by which the fast average must fall below the slow one before any
+    particle is relocated (frame-to-frame swings of a tracked body are about 1)."""
     relocate_heading_rad: float = np.pi
     """Half-width (rad) of the uniform turn of a relocated particle's heading."""
     relocate_ground_mm: float = 200.0
@@ -262,6 +279,8 @@ class ParticleFilter:
                        "log_speed": self.rng.normal(0.0, s.init_speed_spread, n),
                        "weights": np.full(n, 1.0 / n)}
         self.height_offset = 0.0
+        self._likelihood_trend: tuple[float, float] | None = None
+        self._relocate_now = 0.0
         self._map()
         if s.calibrate_height:
             self.height_offset = self._height_offset(marks)
@@ -460,7 +479,10 @@ class ParticleFilter:
                                             + beta * self._log_likelihood(observation))
             self._select(systematic_resample(weights, self.rng))
             self._jitter()
-        log_w = np.log(np.maximum(st["weights"], 1e-300)) + self._log_likelihood(observation)
+        log_prior = np.log(np.maximum(st["weights"], 1e-300))
+        log_w = log_prior + self._log_likelihood(observation)
+        self._relocate_now = self._relocation_share(float(logsumexp(log_w)
+                                                          - logsumexp(log_prior)))
         weights = normalise_log_weights(log_w)
         st["weights"] = weights
         best = int(np.argmax(weights))
@@ -473,6 +495,22 @@ class ParticleFilter:
         p["ground"] = st["ground"][best].copy()
         p["heading"] = float(st["heading"][best])
         p["ess"] = effective_sample_size(weights)
+
+    def _relocation_share(self, log_mean_likelihood: float) -> float:
+        """The share of particles to relocate next, from this frame's log mean likelihood
+        (see ``FilterSettings.relocate_adaptive``); the running averages are kept in logs."""
+        s = self.settings
+        if not s.relocate_adaptive or s.relocate_share == 0.0:
+            return s.relocate_share
+        if self._likelihood_trend is None:
+            self._likelihood_trend = (log_mean_likelihood, log_mean_likelihood)
+        fast, slow = self._likelihood_trend
+        fast = float(np.logaddexp(np.log1p(-RELOCATE_FAST) + fast,
+                                  np.log(RELOCATE_FAST) + log_mean_likelihood))
+        slow = float(np.logaddexp(np.log1p(-RELOCATE_SLOW) + slow,
+                                  np.log(RELOCATE_SLOW) + log_mean_likelihood))
+        self._likelihood_trend = (fast, slow)
+        return s.relocate_share * max(0.0, 1.0 - float(np.exp(fast - slow + s.relocate_margin)))
 
     def _jitter(self) -> None:
         """Perturb latent points and roots between annealing layers, then re-map."""
@@ -507,8 +545,8 @@ class ParticleFilter:
                                                  self.spec.fps, np.exp(st["log_speed"]))
         st["ground"] = st["ground"] + self.rng.normal(0.0, s.ground_noise_mm, (n, 2))
         st["heading"] = st["heading"] + self.rng.normal(0.0, s.heading_noise_rad, n)
-        if s.relocate_share > 0.0:
-            relocate = self.rng.random(n) < s.relocate_share
+        if self._relocate_now > 0.0:
+            relocate = self.rng.random(n) < self._relocate_now
             k = int(relocate.sum())
             st["heading"][relocate] += self.rng.uniform(-s.relocate_heading_rad,
                                                          s.relocate_heading_rad, k)
