@@ -324,3 +324,12 @@ def test_adaptive_relocation_finds_a_body_knocked_off_its_heading(capture, seed)
         ends[share] = errors[-5:]
     assert ends[0.0].min() > 150.0
     assert ends[0.05][-1] < 60.0 and ends[0.05].mean() < 0.5 * ends[0.0].mean()
+
+
+def test_settings_of_older_run_files_read_back_as_they_were_tracked():
+    """A run file from before relocation, or from when its share was constant, does not gain
+    today's defaults; today's settings survive the round trip."""
+    assert FilterSettings.from_dict({"particles": 300}).relocate_share == 0.0
+    constant = FilterSettings.from_dict({"relocate_share": 0.05})
+    assert (constant.relocate_share, constant.relocate_adaptive) == (0.05, False)
+    assert FilterSettings.from_dict(FilterSettings().to_dict()) == FilterSettings()

@@ -43,11 +43,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         metavar="MM", help="per-frame diffusion of each particle's position on "
                                            f"the ground (default {defaults.ground_noise_mm} mm)")
     parser.add_argument("--relocate-share", type=float, default=defaults.relocate_share,
-                        metavar="S", help="share of the particles whose root is re-proposed "
-                                          "each frame (heading turned at random, ground moved "
-                                          f"{defaults.relocate_ground_mm:.0f} mm), so a body "
-                                          "lost at a wrong heading is found again (default "
-                                          f"{defaults.relocate_share}; 0: off)")
+                        metavar="S", help="largest share of the particles whose root is "
+                                          "re-proposed each frame while the likelihood says "
+                                          "the body is lost (heading turned at random, ground "
+                                          f"moved {defaults.relocate_ground_mm:.0f} mm), so a "
+                                          "body lost at a wrong heading is found again "
+                                          f"(default {defaults.relocate_share}; 0: off)")
+    parser.add_argument("--relocate-always", action="store_true",
+                        help="relocate that share every frame, also while the body is tracked")
     parser.add_argument("--no-height-calibration", action="store_true",
                         help="keep the model's own floor level instead of matching its lowest "
                              "ankle to the initial pose's")
@@ -72,6 +75,7 @@ def run(args: argparse.Namespace) -> dict:
                               speed_noise=args.speed_noise, init_speed_spread=args.speed_spread,
                               ground_noise_mm=args.ground_noise,
                               relocate_share=args.relocate_share,
+                              relocate_adaptive=not args.relocate_always,
                               calibrate_height=not args.no_height_calibration)
     initial = InitialPose.load(args.init_pose) if args.init_pose else None
     with CaptureBundle.open(args.bundle) as bundle:

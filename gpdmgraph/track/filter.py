@@ -129,6 +129,11 @@ class FilterSettings:
         """The inverse of :meth:`to_dict`; unknown keys are ignored, missing ones default."""
         own = {f.name for f in fields(cls)}
         values = {k: v for k, v in data.items() if k in own}
+        # Runs written before relocation existed were tracked without it, and the first runs
+        # with it relocated a constant share: read them as what they did, not as today's
+        # defaults.
+        values.setdefault("relocate_share", 0.0)
+        values.setdefault("relocate_adaptive", False)
         for key, kind in (("likelihood", LikelihoodSettings), ("observe", ObserveSettings)):
             if isinstance(values.get(key), dict):
                 known = {f.name for f in fields(kind)}
