@@ -130,3 +130,20 @@ def test_a_sequence_end_goes_on_where_the_motion_has_a_future(graph):
             g = model.continuation.phase(s2[moved], z2[moved])
             assert np.all(remaining[g] >= MIN_RUN - 1)
             space, z = s2, model.intra_transition(s2, z2, rng)
+
+
+def test_the_jump_floor_sends_that_share_anywhere_and_zero_keeps_the_graph(graph):
+    """With jump_floor f and no candidate jumps, about f of the particles inside a space leave
+    it, spread over the other spaces; with f = 0 none leaves (the paper's graph)."""
+    c = graph.continuation
+    inside = np.flatnonzero((c.end_target < 0) & (c.timeline.next >= 0))
+    space = np.repeat(c.timeline.space[inside], 20)
+    z = np.repeat(c.Z[inside], 20, axis=0)
+    for floor, share in ((0.0, 0.0), (0.3, 0.3)):
+        model = GPDMGraph(graph.spec, graph.gpdms, graph.segments, graph.candidates,
+                          replace(graph.settings, jump_rate=0.0, jump_floor=floor))
+        s2, _, counts = model.inter_transition(space, z, model.decode(space, z),
+                                               np.random.default_rng(8))
+        assert np.mean(s2 != space) == pytest.approx(share, abs=0.03)
+        assert counts.sum() == int((s2 != space).sum())
+    assert len(np.unique(s2[s2 != space])) == graph.n_spaces

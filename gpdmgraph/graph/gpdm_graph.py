@@ -114,12 +114,27 @@ class GPDMGraph(LatentSpaces):
         cost = costs[g]
         p = np.where(cost < s.jump_threshold, s.jump_rate * np.exp(-cost / s.jump_scale), 0.0)
         p[at_end] = 0.0
-        leave_p = np.where(at_end, s.link_rate, p.max(axis=1, initial=0.0))
+        p_candidates = p.max(axis=1, initial=0.0)
+        open_ = np.isfinite(cont.best_in_space_cost[g])
+        open_[np.arange(len(g)), space] = False
+        floor = np.where(open_.any(axis=1), s.jump_floor, 0.0)
+        leave_p = np.where(at_end, s.link_rate, np.maximum(p_candidates, floor))
         leave = np.flatnonzero(systematic_select(space, leave_p, rng))
         if len(leave) == 0:
             return new_space, new_z, counts
         target = end[leave]
         free = ~at_end[leave]
+        # A leaver takes a candidate's exit with the candidates' share of its probability, else
+        # the floor's uniform jump.
+        by_floor = np.zeros(len(leave), dtype=bool)
+        if s.jump_floor > 0.0:
+            by_floor = free & (rng.random(len(leave)) * leave_p[leave] >= p_candidates[leave])
+        if np.any(by_floor):
+            cum = np.cumsum(open_[leave[by_floor]], axis=1)
+            pick = np.floor(rng.random(int(by_floor.sum())) * cum[:, -1])
+            other = np.minimum((cum <= pick[:, None]).sum(axis=1), self.n_spaces - 1)
+            target[by_floor] = cont.best_in_space[g[leave[by_floor]], other]
+        free &= ~by_floor
         if np.any(free) and p.shape[1]:
             cum = np.cumsum(p[leave[free]], axis=1)
             pick = rng.random(int(free.sum())) * cum[:, -1]

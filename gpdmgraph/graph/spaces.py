@@ -61,6 +61,12 @@ class TransitionSettings:
     switch_probability: float = 0.1
     """Per-frame switching probability of the switching baseline."""
 
+    jump_floor: float = 0.0
+    """The graph's smallest per-frame probability of leaving a space: a particle leaves with the
+    larger of its candidates' probability and this, and one that leaves by the floor goes to a
+    uniformly chosen other space, landing on its best continuation there (as the switching
+    baseline does). 0: candidates and links only (the paper's graph)."""
+
     match_window: int = 2
     """Frames on each side over which two frames' poses are compared (their motion matched)."""
 
