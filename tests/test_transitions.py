@@ -16,8 +16,12 @@ from gpdmgraph.motion.features import FeatureSpec
 
 @pytest.fixture(scope="module")
 def graph() -> GPDMGraph:
-    """07_01 and 07_02 as captured, not levelled (on the levelled takes a landing in the 40 steps
-    below has fewer than MIN_RUN - 1 frames of its take left: left for the graph's owner)."""
+    """07_01 and 07_02 as captured, not levelled. On the levelled takes (4 spaces, whose gait
+    cycles overlap in latent space) 1 of 23 landings in the 40 steps below reads as a take's
+    last frame: a particle sent from the end of 07_02 to its earlier cycle in the same space
+    lands nearest the end's latent point, so the phase (nearest training point) is ambiguous
+    there, not the landing target (63 frames left); tracking the particles' frames would fix
+    the phase, not done yet."""
     walk60, walk60_b = (datasets.load(name, fps=60, level=False) for name in ("07_01", "07_02"))
     spec = FeatureSpec.fit([walk60, walk60_b])
     g = learn_graph(spec, [spec.encode(walk60), spec.encode(walk60_b)],
