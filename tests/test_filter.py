@@ -17,6 +17,7 @@ from gpdmgraph.track.filter import (
 )
 from gpdmgraph.track.resample import (
     effective_sample_size,
+    log_sum_exp,
     normalise_log_weights,
     systematic_resample,
 )
@@ -333,3 +334,13 @@ def test_settings_of_older_run_files_read_back_as_they_were_tracked():
     constant = FilterSettings.from_dict({"relocate_share": 0.05})
     assert (constant.relocate_share, constant.relocate_adaptive) == (0.05, False)
     assert FilterSettings.from_dict(FilterSettings().to_dict()) == FilterSettings()
+
+
+def test_log_sum_exp_matches_scipy_and_survives_minus_infinity():
+    from scipy.special import logsumexp
+
+    rng = np.random.default_rng(4)
+    values = rng.normal(-500.0, 30.0, 1000)
+    assert log_sum_exp(values) == pytest.approx(logsumexp(values), rel=1e-12)
+    assert log_sum_exp(np.array([-np.inf, 0.0, np.log(3.0)])) == pytest.approx(np.log(4.0))
+    assert log_sum_exp(np.array([-np.inf, -np.inf])) == -np.inf

@@ -28,7 +28,6 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 from threadpoolctl import ThreadpoolController
 
 from gpdmgraph.errors import BundleError
@@ -36,6 +35,7 @@ from gpdmgraph.graph.dynamics import DynamicsModel
 from gpdmgraph.motion.features import ROOT_TERMS, FeatureSpec, RootStart
 from gpdmgraph.track.resample import (
     effective_sample_size,
+    log_sum_exp,
     normalise_log_weights,
     systematic_resample,
 )
@@ -486,8 +486,8 @@ class ParticleFilter:
             self._jitter()
         log_prior = np.log(np.maximum(st["weights"], 1e-300))
         log_w = log_prior + self._log_likelihood(observation)
-        self._relocate_now = self._relocation_share(float(logsumexp(log_w)
-                                                          - logsumexp(log_prior)))
+        # The weights sum to 1, so this is the log of the likelihood's mean under them.
+        self._relocate_now = self._relocation_share(log_sum_exp(log_w))
         weights = normalise_log_weights(log_w)
         st["weights"] = weights
         best = int(np.argmax(weights))

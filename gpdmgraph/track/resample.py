@@ -16,6 +16,17 @@ def normalise_log_weights(log_weights: np.ndarray) -> np.ndarray:
     return weights / weights.sum()
 
 
+def log_sum_exp(log_values: np.ndarray) -> float:
+    """log(sum(exp(log_values))) without overflow (-inf for an empty or all -inf array); numpy
+    only, as scipy's logsumexp costs about 0.1 ms a call here."""
+    log_values = np.asarray(log_values, dtype=np.float64)
+    finite = np.isfinite(log_values)
+    if not finite.any():
+        return -np.inf
+    top = log_values[finite].max()
+    return float(top + np.log(np.exp(log_values[finite] - top).sum()))
+
+
 def effective_sample_size(weights: np.ndarray) -> float:
     """Kish's effective sample size ``1 / sum(w^2)`` of normalised weights: P when uniform."""
     weights = np.asarray(weights, dtype=np.float64)
