@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gpdmgraph.experiments.tracking import nearest_training_spaces
 from gpdmgraph.graph.io import load_model
-from gpdmgraph.motion.distance import pose_distance
 from gpdmgraph.track.filter import true_poses
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.vision.bundle import CaptureBundle
@@ -44,10 +44,7 @@ def main() -> None:
               + ", ".join(f"{k}: {c:.3f}" for k, c in enumerate(costs)))
     with CaptureBundle.open(cells / f"{args.protocol}-s{args.seed}-bundle") as bundle:
         poses = true_poses(bundle.truth, model.spec)
-    # As Fig. 7's green dots: the space of the training frame nearest (Eq. 8) each true pose.
-    frame_space = np.concatenate([np.full(n, k) for k, n in enumerate(model.frames_per_space)])
-    nearest = frame_space[np.argmin(pose_distance(model.spec, poses, model.training_poses()),
-                                    axis=1)]
+    nearest = nearest_training_spaces(model, poses)
     space, jumps = run["particles_space"], run["jumps"]
     k_end = int(tl.space[np.flatnonzero(tl.next < 0)[0]])
     print(f"\nframe  particles in space {k_end}  jumps out of it (to space: count)  "

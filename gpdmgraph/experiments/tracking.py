@@ -351,7 +351,6 @@ def _truth_spaces(result: dict[str, Any]) -> np.ndarray | None:
     """(T,) the space of the training frame nearest (Eq. 8) each true test pose of a result's
     run, or None when its model or capture is gone."""
     from gpdmgraph.graph.io import load_model
-    from gpdmgraph.motion.distance import pose_distance
     from gpdmgraph.track.filter import true_poses
     from gpdmgraph.vision.bundle import CaptureBundle
 
@@ -365,6 +364,14 @@ def _truth_spaces(result: dict[str, Any]) -> np.ndarray | None:
         poses = None if bundle.truth is None else true_poses(bundle.truth, model.spec)
     if poses is None:
         return None
+    return nearest_training_spaces(model, poses)
+
+
+def nearest_training_spaces(model: Any, poses: np.ndarray) -> np.ndarray:
+    """(T,) the space of the training frame nearest (Eq. 8) each pose (T, D) of ``model`` (a
+    graph or a baseline): where in the model a motion lies, frame by frame (Fig. 7's dots)."""
+    from gpdmgraph.motion.distance import pose_distance
+
     nearest = np.argmin(pose_distance(model.spec, poses, model.training_poses()), axis=1)
     return np.concatenate([np.full(n, k) for k, n in enumerate(model.frames_per_space)])[nearest]
 

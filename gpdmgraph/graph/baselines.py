@@ -50,8 +50,7 @@ class SwitchingGPDM(LatentSpaces):
             return np.zeros(len(space))
         cont = self.continuation
         g = cont.phase(space, np.atleast_2d(z))
-        open_ = np.isfinite(cont.best_in_space_cost[g])
-        open_[np.arange(len(g)), space] = False
+        open_ = cont.open_spaces(g, space)
         return np.where(cont.end_target[g] >= 0, self.settings.link_rate,
                         np.where(open_.any(axis=1), self.settings.switch_probability, 0.0))
 
@@ -69,19 +68,14 @@ class SwitchingGPDM(LatentSpaces):
         g = cont.phase(space, z)
         end = cont.end_target[g]
         at_end = end >= 0
-        # The other spaces with a target for each particle's phase (a space whose frames all
-        # lie near its sequence's end has none).
-        open_ = np.isfinite(cont.best_in_space_cost[g])
-        open_[np.arange(len(g)), space] = False
+        open_ = cont.open_spaces(g, space)
         leave_p = np.where(at_end, s.link_rate,
                            np.where(open_.any(axis=1), s.switch_probability, 0.0))
         leave = np.flatnonzero(systematic_select(space, leave_p, rng))
         if len(leave) == 0:
             return new_space, new_z, counts
-        cum = np.cumsum(open_[leave], axis=1)
-        pick = np.floor(rng.random(len(leave)) * np.maximum(cum[:, -1], 1))
-        other = np.minimum((cum <= pick[:, None]).sum(axis=1), K - 1)
-        target = np.where(at_end[leave], end[leave], cont.best_in_space[g[leave], other])
+        target = np.where(at_end[leave], end[leave],
+                          cont.uniform_targets(g[leave], open_[leave], rng))
         dest, landed = cont.land(g[leave], target, z[leave], s.landing_noise, rng)
         new_space[leave], new_z[leave] = dest, landed
         np.add.at(counts, (space[leave], dest), 1)

@@ -200,6 +200,22 @@ class Continuation:
                 cost[:, k] = self.cost[np.arange(n), cols[j]]
         return best, cost
 
+    def open_spaces(self, phase: np.ndarray, space: np.ndarray) -> np.ndarray:
+        """(P, K) bool: the other spaces that have a target for each particle's phase (a space
+        whose frames all lie near its sequence's end has none)."""
+        open_ = np.isfinite(self.best_in_space_cost[phase])
+        open_[np.arange(len(phase)), space] = False
+        return open_
+
+    def uniform_targets(self, phase: np.ndarray, open_: np.ndarray,
+                        rng: np.random.Generator) -> np.ndarray:
+        """(P,) for each particle the best target in a space drawn uniformly among its open
+        spaces (``open_``, rows of :meth:`open_spaces`): the switching jump's landing."""
+        cum = np.cumsum(open_, axis=1)
+        pick = np.floor(rng.random(len(phase)) * np.maximum(cum[:, -1], 1))
+        other = np.minimum((cum <= pick[:, None]).sum(axis=1), self.n_spaces - 1)
+        return self.best_in_space[phase, other]
+
     def phase(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
         """(P,) each particle's nearest training frame (stacked index) in its own space."""
         out = np.empty(len(space), dtype=np.int64)

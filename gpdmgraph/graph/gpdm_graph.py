@@ -115,8 +115,7 @@ class GPDMGraph(LatentSpaces):
         p = np.where(cost < s.jump_threshold, s.jump_rate * np.exp(-cost / s.jump_scale), 0.0)
         p[at_end] = 0.0
         p_candidates = p.max(axis=1, initial=0.0)
-        open_ = np.isfinite(cont.best_in_space_cost[g])
-        open_[np.arange(len(g)), space] = False
+        open_ = cont.open_spaces(g, space)
         floor = np.where(open_.any(axis=1), s.jump_floor, 0.0)
         leave_p = np.where(at_end, s.link_rate, np.maximum(p_candidates, floor))
         leave = np.flatnonzero(systematic_select(space, leave_p, rng))
@@ -130,10 +129,8 @@ class GPDMGraph(LatentSpaces):
         if s.jump_floor > 0.0:
             by_floor = free & (rng.random(len(leave)) * leave_p[leave] >= p_candidates[leave])
         if np.any(by_floor):
-            cum = np.cumsum(open_[leave[by_floor]], axis=1)
-            pick = np.floor(rng.random(int(by_floor.sum())) * cum[:, -1])
-            other = np.minimum((cum <= pick[:, None]).sum(axis=1), self.n_spaces - 1)
-            target[by_floor] = cont.best_in_space[g[leave[by_floor]], other]
+            floor_leavers = leave[by_floor]
+            target[by_floor] = cont.uniform_targets(g[floor_leavers], open_[floor_leavers], rng)
         free &= ~by_floor
         if np.any(free) and p.shape[1]:
             cum = np.cumsum(p[leave[free]], axis=1)
