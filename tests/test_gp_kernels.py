@@ -99,9 +99,34 @@ def test_inverse_from_cholesky_matches_numpy(n):
     np.testing.assert_allclose(linalg.symmetric_from_lower(lower), expected, atol=1e-9 * scale)
 
 
-def test_cholesky_names_a_matrix_that_is_not_positive_definite():
+@pytest.mark.parametrize("n", [1, 5, 64, 65, 130, 301])
+def test_inverse_factor_is_the_inverse_of_the_cholesky_factor(n):
+    """L^-1 by halves (potrf and trtri below LEAF, triangular products and rank updates
+    above) is numpy's inverse of numpy's Cholesky factor; the upper triangle is untouched."""
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, 3))
+    K = kernels.rbf_linear_white(X, np.array([0.2, -0.3, -1.5, 4.0]))
+    expected = np.linalg.inv(np.linalg.cholesky(K))
+    F = np.asfortranarray(K.copy())
+    linalg.inverse_factor_inplace(F)
+    np.testing.assert_array_equal(np.triu(F, 1), np.triu(K, 1))
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(np.tril(F), expected, atol=1e-11 * scale)
+    np.testing.assert_allclose(-2.0 * np.sum(np.log(np.diag(F))), np.linalg.slogdet(K)[1],
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 100, 301])
+def test_cholesky_names_a_matrix_that_is_not_positive_definite(n):
+    """Either way to a factor, a matrix that is not positive definite raises (here the
+    identity with a pair of off-diagonal 2s at the end: eigenvalue -1, in the last leaf
+    block when n > 64)."""
     with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
         linalg.cholesky_inplace(np.array([[1.0, 2.0], [2.0, 1.0]]))
+    K = np.eye(n, order="F")
+    K[-1, -2] = K[-2, -1] = 2.0
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
+        linalg.inverse_factor_inplace(K)
 
 
 @pytest.mark.parametrize(

@@ -1,15 +1,20 @@
 """Dense symmetric positive-definite linear algebra for the GP objective, as cheap as LAPACK allows.
 
-A GP objective with gradients needs, per covariance K: its Cholesky factor (log-determinant and
-solves) and K^-1 itself (the log-determinant's gradient touches every entry). LAPACK's ``potri``
-gets K^-1 from the factor through ``trtri``, which on this machine's OpenBLAS runs far below the
-speed of a matrix product (N = 323: 1.1 ms, against 0.5 ms for the recursive blocking below,
-whose work is two triangular products per level). ``lauum`` then forms L^-T L^-1.
+A GP objective with gradients needs, per covariance K: its log-determinant, solves, and K^-1
+itself (the log-determinant's gradient touches every entry). All of them come from L^-1, the
+inverse of K's Cholesky factor (K = L L^T): log|K| = -2 sum(log(diag(L^-1))), solves are two
+triangular products with it, and ``lauum`` forms K^-1 = L^-T L^-1. L^-1 is built by halves
+straight from K (:func:`inverse_factor_inplace`), so all but the small leaf blocks' work is
+triangular products and rank updates, OpenBLAS's fastest routines here: Cholesky (``potrf``)
+then triangular inversion cost 0.72 ms at N = 323, this 0.63 ms (``potrf`` spends its time in
+triangular solves, which run at less than half the speed of a triangular product; LAPACK's
+``trtri`` on a whole factor is slower still, 1.1 ms against 0.5 ms for the blocked inverse by
+halves, :func:`invert_lower_inplace`, which prediction uses on a factor it has).
 
-Everything runs in place in one Fortran-ordered array: K's lower triangle becomes L, then
-L^-1, then K^-1, with no copies and no scratch arrays. scipy's f2py wrappers cannot do that for
+Everything runs in place in one Fortran-ordered array: K's lower triangle becomes L^-1, then
+K^-1, with no copies and no scratch arrays. scipy's f2py wrappers cannot do that for
 a sub-block (they copy anything that is not contiguous, and a block of a matrix is not), so the
-blocked inverse calls the same LAPACK/BLAS routines through the function pointers that
+blocked routines call the LAPACK/BLAS routines through the function pointers that
 ``scipy.linalg.cython_blas`` / ``cython_lapack`` publish, with the leading dimension of the
 whole array; a call costs about a microsecond and releases the GIL. Only lower triangles are
 read or written: what lies above the diagonal is left as it was.
@@ -95,7 +100,8 @@ class Buffers:
 
 
 LEAF = 64
-"""Blocks at most this big are inverted by LAPACK's ``trtri`` (measured fastest at 32-128)."""
+"""Blocks at most this big are left to LAPACK (``trtri``; ``potrf`` then ``trtri`` for the
+inverse factor): measured fastest at 32-128 for the one, 32-64 for the other."""
 
 
 def _check_square(F: np.ndarray) -> None:
@@ -134,76 +140,121 @@ def _lower_in_place(routine, F: np.ndarray) -> int:
     return ints.info
 
 
-def _invert_lower(address: int, n: int, lda: int) -> None:
-    """L^-1 over L for the n x n lower-triangular block at ``address`` (leading dimension lda).
-
-    Blocked by halves: [[A, 0], [B, C]]^-1 = [[A^-1, 0], [-C^-1 B A^-1, C^-1]]: invert A and C
-    in place, then two triangular products on B in place. The recursion's calls depend only on
-    (address, n, lda), so they are planned once (:func:`_inversion_plan`) and replayed: a fit
-    inverts the same buffers hundreds of times.
-    """
-    plan = _inversion_plan(address, n, lda)
-    for routine, args in plan.calls:
-        routine(*args)
-    for ints in plan.leaves:
-        if ints.info != 0:
-            raise np.linalg.LinAlgError(f"singular triangular factor (trtri info={ints.info})")
-
-
 class _Plan:
-    """The LAPACK/BLAS calls of one blocked inverse, in order, with the argument sets they
-    point into (held here so their addresses stay valid) and those of the ``trtri`` leaves,
-    whose info words LAPACK writes. Two threads never invert the same block at once, so a plan
-    serves one call at a time; plans of different blocks share nothing."""
+    """The LAPACK/BLAS calls of one blocked routine on one block, in order, with the argument
+    sets they point into (held here so their addresses stay valid) and the leaves' info words,
+    which LAPACK writes, each with what a nonzero one means. Two threads never work on the same
+    block at once, so a plan serves one call at a time; plans of different blocks share
+    nothing."""
 
     def __init__(self) -> None:
         self.calls: list[tuple] = []
         self.held: list[_Ints] = []
-        self.leaves: list[_Ints] = []
+        self.checks: list[tuple[_Ints, str]] = []
+
+    def ints(self, *values: int, failure: str | None = None) -> list[int]:
+        """Addresses of a new held argument set (the info word last); with ``failure`` (a
+        message opening a parenthesis for the info word), its info word is checked after the
+        calls, and a nonzero one raises that message."""
+        ints = _Ints(*values)
+        self.held.append(ints)
+        if failure is not None:
+            self.checks.append((ints, failure))
+        return ints.addresses
+
+    def run(self) -> None:
+        """Make the calls; raise ``np.linalg.LinAlgError`` if a leaf reported failure."""
+        for routine, args in self.calls:
+            routine(*args)
+        for ints, message in self.checks:
+            if ints.info != 0:
+                raise np.linalg.LinAlgError(f"{message} info={ints.info} in a leaf block)")
 
 
-_PLANS: dict[tuple[int, int, int], _Plan] = {}
+_PLANS: dict[tuple, _Plan] = {}
 _PLANS_KEPT = 32
 """Plans kept (a fit uses two; the cache is emptied when it would grow past this)."""
 
 
-def _inversion_plan(address: int, n: int, lda: int) -> _Plan:
-    """The plan of the blocked inverse of the n x n lower block at ``address`` (cached)."""
-    key = (address, n, lda)
+def _cached_plan(build, address: int, n: int, lda: int) -> _Plan:
+    """The plan ``build(address, n, lda, plan)`` makes for the n x n block at ``address``.
+
+    A routine's calls depend only on (address, n, lda), so they are planned once and replayed:
+    a fit works on the same two buffers hundreds of times.
+    """
+    key = (build, address, n, lda)
     plan = _PLANS.get(key)
     if plan is None:
         plan = _Plan()
-        _plan_inverse(address, n, lda, plan)
+        build(address, n, lda, plan)
         if len(_PLANS) >= _PLANS_KEPT:
             _PLANS.clear()
         _PLANS[key] = plan
     return plan
 
 
-def _plan_inverse(address: int, n: int, lda: int, plan: _Plan) -> None:
-    """Append the calls inverting the n x n lower block at ``address`` (see _invert_lower)."""
-    if n <= LEAF:
-        ints = _Ints(n, lda)
-        plan.held.append(ints)
-        plan.leaves.append(ints)
-        plan.calls.append((_dtrtri, (_L, _N, ints.addresses[0], address, ints.addresses[1],
-                                     ints.addresses[2])))
-        return
+def _blocks(address: int, n: int, lda: int) -> tuple[int, int, int, int]:
+    """The halves of the n x n block at ``address``: h and the addresses of the blocks
+    [[A, .], [B, C]] (A h x h, B (n - h) x h, C (n - h) x (n - h))."""
     h = n // 2
-    a, b, c = address, address + 8 * h, address + 8 * (h + h * lda)
+    return h, address, address + 8 * h, address + 8 * (h + h * lda)
+
+
+def _plan_inverse(address: int, n: int, lda: int, plan: _Plan) -> None:
+    """Append the calls overwriting the n x n lower-triangular block at ``address`` with its
+    inverse, by halves: [[A, 0], [B, C]]^-1 = [[A^-1, 0], [-C^-1 B A^-1, C^-1]]: invert A and
+    C in place, then two triangular products on B in place."""
+    if n <= LEAF:
+        n_, lda_, info = plan.ints(n, lda, failure="singular triangular factor (trtri")
+        plan.calls.append((_dtrtri, (_L, _N, n_, address, lda_, info)))
+        return
+    h, a, b, c = _blocks(address, n, lda)
     _plan_inverse(a, h, lda, plan)
     _plan_inverse(c, n - h, lda, plan)
-    ints = _Ints(n - h, h, lda)
-    plan.held.append(ints)
-    m, k, ld = ints.addresses[:3]
+    m, k, ld, _ = plan.ints(n - h, h, lda)
     plan.calls.append((_dtrmm, (_L, _L, _N, _N, m, k, _MINUS_ONE, c, ld, b, ld)))  # -C^-1 B
     plan.calls.append((_dtrmm, (_R, _L, _N, _N, m, k, _ONE, a, ld, b, ld)))  # B A^-1
+
+
+def _plan_inverse_factor(address: int, n: int, lda: int, plan: _Plan) -> None:
+    """Append the calls overwriting the lower triangle of the n x n symmetric block K at
+    ``address`` with L^-1, K = L L^T, by halves: with K = [[P, .], [Q, S]] and
+    L = [[A, 0], [B, C]], A^-1 comes from P by recursion, then B = Q A^-T, then C^-1 from
+    S - B B^T by recursion, and last the lower-left block of L^-1, -C^-1 B A^-1. Every product
+    is a triangular product or a rank update (no triangular solve: OpenBLAS's trsm runs at less
+    than half their speed here); LAPACK's potrf and trtri do the leaves."""
+    if n <= LEAF:
+        n_, lda_, info = plan.ints(n, lda, failure="covariance is not positive definite (potrf")
+        plan.calls.append((_dpotrf, (_L, n_, address, lda_, info)))
+        n_, lda_, info = plan.ints(n, lda, failure="singular triangular factor (trtri")
+        plan.calls.append((_dtrtri, (_L, _N, n_, address, lda_, info)))
+        return
+    h, a, b, c = _blocks(address, n, lda)
+    _plan_inverse_factor(a, h, lda, plan)
+    m, k, ld, _ = plan.ints(n - h, h, lda)
+    plan.calls.append((_dtrmm, (_R, _L, _T, _N, m, k, _ONE, a, ld, b, ld)))  # B = Q A^-T
+    plan.calls.append((_dsyrk, (_L, _N, m, k, _MINUS_ONE, b, ld, _ONE, c, ld)))  # S - B B^T
+    _plan_inverse_factor(c, n - h, lda, plan)
+    plan.calls.append((_dtrmm, (_L, _L, _N, _N, m, k, _MINUS_ONE, c, ld, b, ld)))  # -C^-1 B
+    plan.calls.append((_dtrmm, (_R, _L, _N, _N, m, k, _ONE, a, ld, b, ld)))  # (...) A^-1
+
+
+def inverse_factor_inplace(F: np.ndarray) -> None:
+    """Overwrite the lower triangle of Fortran-ordered F, holding a symmetric positive-
+    definite K's, with L^-1 for K's Cholesky factor L (K = L L^T), never forming L as a whole:
+    what Cholesky then triangular inversion give, about 12 % faster at N = 323 (22 % at 720).
+    log|K| is ``-2 sum(log(diag))`` of the result.
+
+    Raises ``np.linalg.LinAlgError`` if K is not positive definite.
+    """
+    _check_square(F)
+    _cached_plan(_plan_inverse_factor, _address(F), F.shape[0], F.shape[0]).run()
 
 
 def invert_lower_inplace(F: np.ndarray) -> None:
     """Overwrite the lower triangle L of Fortran-ordered F with L^-1."""
     _check_square(F)
-    _invert_lower(_address(F), F.shape[0], F.shape[0])
+    _cached_plan(_plan_inverse, _address(F), F.shape[0], F.shape[0]).run()
 
 
 def lower_product_inplace(F: np.ndarray) -> None:

@@ -13,10 +13,10 @@ first points of the sequences (their Gaussian prior); the ``log`` terms are the 
 lambda is 1, or D/d for the balanced GPDM (Urtasun et al. 2006). Normalising constants (2 pi)
 are included so the value is a true negative log density up to the hyperparameter priors.
 
-One evaluation costs, per covariance K: one Cholesky factorisation (the log-determinant) and
-K^-1 formed from that factor (``gp.linalg``; the log-determinant's gradient needs every entry of
-it), all in K's own memory: L, then L^-1 by a blocked triangular inverse, K^-1 Y as two
-triangular products with L^-1, then K^-1 = L^-T L^-1 and dL/dK over it.
+One evaluation costs, per covariance K: the inverse L^-1 of its Cholesky factor, built by
+halves straight from K (``gp.linalg``), which gives the log-determinant, K^-1 Y as two
+triangular products with L^-1, then K^-1 = L^-T L^-1 (the log-determinant's gradient needs
+every entry of it) and dL/dK over it, all in K's own memory.
 Symmetric matrices are computed and kept as one triangle: ``dL/dK`` reaches the kernels as
 ``2 triu(G) - diag(G)``, whose sum against the symmetric K is G's, and the kernels reuse the
 exponential part they built K from. No (N x N x d) temporaries. With one ``buffers`` passed to
@@ -50,14 +50,13 @@ def gaussian_term(
 
     K (C-ordered, symmetric) is overwritten: H is its upper triangle, in K's memory (below the
     diagonal is left over from K). In Fortran order (``K.T``) that triangle is the lower one,
-    where L, then L^-1, then K^-1 are formed in place.
+    where L^-1, then K^-1 are formed in place.
     """
     n, dim = Y.shape
     buffers = buffers if buffers is not None else linalg.Buffers()
     F = K.T
-    linalg.cholesky_lower_inplace(F)
-    logdet = 2.0 * np.sum(np.log(np.diagonal(F)))
-    linalg.invert_lower_inplace(F)
+    linalg.inverse_factor_inplace(F)  # L^-1 for K = L L^T
+    logdet = -2.0 * np.sum(np.log(np.diagonal(F)))
     # B = L^-1 Y, then A = L^-T B = K^-1 Y in the same (Fortran-ordered) array: two triangular
     # products with L^-1 before it becomes K^-1 (measured 10 % cheaper than one symmetric
     # product with K^-1 afterwards), and Y' K^-1 Y = |B|^2.
