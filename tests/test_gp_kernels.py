@@ -160,6 +160,31 @@ def test_compiled_contractions_match_dense_numpy(n, d):
     np.testing.assert_allclose(got_dlog, dlog, rtol=1e-10, atol=1e-10)
 
 
+@pytest.mark.parametrize("n", [1, 2, 65, 130])
+@pytest.mark.parametrize(
+    ("parts", "dense", "log_theta", "gamma_scale"),
+    [(kernels.rbf_white_parts, kernels.rbf_white, np.array([0.4, 3.0]),
+      lambda t: (np.exp(t[0]), 1.0)),
+     (kernels.rbf_linear_white_parts, kernels.rbf_linear_white,
+      np.array([0.2, -0.3, -1.5, 4.0]), lambda t: (np.exp(t[1]), np.exp(t[0])))],
+)
+def test_compiled_triangle_is_the_dense_covariance(n, parts, dense, log_theta, gamma_scale):
+    """The fit's covariance triangle and packed exponential (gp.contract) against the numpy
+    training covariance, the points spread far enough for exponents to reach the floor
+    (exp(-700) = 1e-304 where the true value is smaller). Exponents of -600 carry absolute
+    rounding errors of about 1e-13, hence the relative tolerance."""
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, 3)) * 20.0
+    K, got = parts(X, log_theta, linalg.Buffers())
+    upper = np.triu_indices(n)  # row by row: the packed order
+    np.testing.assert_allclose(K[upper], dense(X, log_theta)[upper], rtol=1e-11, atol=1e-300)
+    gamma, scale = gamma_scale(log_theta)
+    E = scale * np.exp(-0.5 * gamma * kernels.sq_dists(X))
+    np.testing.assert_allclose(got.E, E[upper], rtol=1e-11, atol=1e-300)
+    assert n < 65 or np.any(got.E == np.exp(kernels.EXP_FLOOR))
+    np.testing.assert_array_equal(got.XT, X.T)
+
+
 def test_compiled_contraction_never_compiles_at_call_time():
     """Compiled for one signature when imported (from numba's disk cache): a fit cannot
     trigger a compile inside a timed loop, and other types are refused rather than compiled."""
@@ -168,11 +193,16 @@ def test_compiled_contraction_never_compiles_at_call_time():
     X, G = _data()
     kernels.rbf_white_grad(X, np.array([0.4, 3.0]), G)
     kernels.rbf_linear_white_grad(X[:5, :2], np.array([0.2, -0.3, -1.5, 4.0]), G[:5, :5])
-    assert len(contract.triangle_gradients.signatures) == 1
+    compiled = (contract.triangle_gradients, contract.packed_exponent, contract.fill_upper)
+    assert [len(f.signatures) for f in compiled] == [1, 1, 1]
+    packed = np.ones(contract.packed_size(len(X)))
     with pytest.raises(TypeError, match="No matching definition"):
-        contract.triangle_gradients(G.astype(np.float32), G, X.T.copy(), X[:, 0].copy(), 1.0,
-                                    0.0, X.T.copy())
-    assert len(contract.triangle_gradients.signatures) == 1
+        contract.triangle_gradients(G.astype(np.float32), packed, X.T.copy(), X[:, 0].copy(),
+                                    1.0, 0.0, X.T.copy())
+    with pytest.raises(TypeError, match="No matching definition"):
+        contract.packed_exponent(X.T.copy(), X[:, 0].copy(), 1.0, 0.0, -700.0,
+                                 packed.astype(np.float32))
+    assert [len(f.signatures) for f in compiled] == [1, 1, 1]
 
 
 def test_in_place_routines_refuse_arrays_they_cannot_address():

@@ -1,20 +1,30 @@
-"""The kernels' gradient contractions, compiled: one pass over dL/dK's triangle.
+"""The kernels' compiled passes over a covariance's triangle: building it, and contracting
+dL/dK against it for every gradient.
 
-Both GPDM kernels are ``E + linear * X X^T + noise`` with ``E = scale * exp(-gamma/2 R(X))``.
+Both GPDM kernels are ``E + linear * X X^T + noise`` with ``E = scale * exp(-gamma/2 R(X))``,
+symmetric, so only one triangle is ever computed. The RBF part E is kept **packed**: the upper
+triangle row by row, row i's entries j >= i at ``offset(i) + j - i`` with
+``offset(i) = i n - i (i - 1) / 2`` (half the memory of the square, every row contiguous).
+:func:`packed_exponent` writes the exponents there (numpy's vectorised ``exp`` then runs over
+half the entries of a square), :func:`fill_upper` the covariance's upper triangle from it: the
+one triangle LAPACK reads (Fortran's lower), so nothing is mirrored.
+
 Given dL/dK as the objective keeps it, one triangle ``H`` (``H_ij = 2 G_ij`` above the diagonal,
-``H_ii = G_ii``), every gradient is a sum over that triangle: dL/dX and the four sums below.
-The numpy version needed ``M = H * E`` and four (N, N) x (N, d) products (about 0.35 ms of a
-4 ms evaluation at N = 323, mostly passes over memory). This one reads each pair i < j once,
-from row i of the upper triangles of ``H`` and ``E`` (contiguous), and adds its share to both
-points: into the sums of row i and into the running dL/dx_j of every later j, so every inner
-loop runs over contiguous vectors, which LLVM vectorises (``fastmath`` lets it reorder the
-sums: results agree with the numpy version to ~1e-14 relative). Below the diagonal neither
-array is read. (An earlier version gathered each row's left part from H's column, a strided
-read of half the matrix: measured 0.11 against 0.066 ms at N = 323 on its own.)
+``H_ii = G_ii``), every gradient is a sum over that triangle: dL/dX and the four sums of
+:func:`triangle_gradients`. The numpy version needed ``M = H * E`` and four (N, N) x (N, d)
+products (about 0.35 ms of a 4 ms evaluation at N = 323, mostly passes over memory). This one
+reads each pair i < j once, from row i of ``H``'s upper triangle and of packed ``E``
+(contiguous), and adds its share to both points: into the sums of row i and into the running
+dL/dx_j of every later j, so every inner loop runs over contiguous vectors, which LLVM
+vectorises (``fastmath`` lets it reorder the sums: results agree with the numpy version to
+~1e-14 relative). Below the diagonal ``H`` is not read. (An earlier version gathered each
+row's left part from H's column, a strided read of half the matrix: measured 0.11 against
+0.066 ms at N = 323 on its own.)
 
-Compiled eagerly for its one signature, from numba's on-disk cache after the first run, when
-this module is imported (``gp.kernels`` imports it on first use): a call with any other types
-raises rather than compiling, so no compile can happen inside an optimiser loop or a timing.
+Each function is compiled eagerly for its one signature, from numba's on-disk cache after the
+first run, when this module is imported (``gp.kernels`` imports it on first use): a call with
+any other types raises rather than compiling, so no compile can happen inside an optimiser
+loop or a timing.
 """
 
 from __future__ import annotations
@@ -22,18 +32,78 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-SIGNATURE = "UniTuple(f8, 4)(f8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8, f8, f8[:, ::1])"
+SIGNATURE = "UniTuple(f8, 4)(f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8, f8, f8[:, ::1])"
+EXPONENT_SIGNATURE = "void(f8[:, ::1], f8[::1], f8, f8, f8, f8[::1])"
+FILL_SIGNATURE = "void(f8[::1], f8[:, ::1], f8, f8, f8[:, ::1])"
+
+
+def packed_size(n: int) -> int:
+    """Entries of an n x n triangle, packed."""
+    return n * (n + 1) // 2
+
+
+@numba.njit(EXPONENT_SIGNATURE, cache=True, nogil=True, fastmath=True)
+def packed_exponent(XT, x2, gamma, log_scale, floor, P):
+    """Write ``max(log_scale - gamma/2 |x_i - x_j|^2, floor)`` for j >= i into packed ``P``.
+
+    ``XT`` (d, N) the points as columns, ``x2`` (N,) their squared norms: the distance is
+    ``x2_i + x2_j - 2 x_i.x_j``. The diagonal is exactly ``log_scale`` (rounding could leave it
+    a hair above). ``floor`` keeps ``exp`` out of the subnormal range, where it runs 15-100x
+    slower (exp(-700) = 1e-304 is zero for every use).
+    """
+    d, n = XT.shape
+    half = 0.5 * gamma
+    start = 0
+    for i in range(n):
+        count = n - i
+        row = P[start:start + count]
+        x2_right = x2[i:]
+        base = log_scale - half * x2[i]
+        for j in range(count):
+            row[j] = base - half * x2_right[j]
+        for k in range(d):
+            g = gamma * XT[k, i]
+            x_right = XT[k, i:]
+            for j in range(count):
+                row[j] += g * x_right[j]
+        row[0] = log_scale
+        for j in range(count):
+            row[j] = max(row[j], floor)
+        start += count
+
+
+@numba.njit(FILL_SIGNATURE, cache=True, nogil=True, fastmath=True)
+def fill_upper(E, XT, linear, noise, K):
+    """K's upper triangle (C order) <- packed ``E`` + ``linear`` x_i.x_j, ``noise`` added to
+    the diagonal; below the diagonal K is not written."""
+    d, n = XT.shape
+    start = 0
+    for i in range(n):
+        count = n - i
+        row = K[i, i:]
+        e_row = E[start:start + count]
+        for j in range(count):
+            row[j] = e_row[j]
+        if linear != 0.0:
+            for k in range(d):
+                w = linear * XT[k, i]
+                x_right = XT[k, i:]
+                for j in range(count):
+                    row[j] += w * x_right[j]
+        row[0] += noise
+        start += count
 
 
 @numba.njit(SIGNATURE, cache=True, nogil=True, fastmath=True)
 def triangle_gradients(H, E, XT, x2, gamma, linear, dXT):
     """dL/dX and the hyperparameter sums of ``L = sum over i <= j of H_ij K_ij``.
 
-    ``H`` and ``E`` (N, N): their upper triangles are read (the lower ones are ignored), ``E``
-    the RBF part; ``XT`` (d, N) the points as columns; ``x2`` (N,) their squared norms;
-    ``K = E + linear X X^T`` (+ noise, which only the trace sees). Writes dL/dX transposed into
-    ``dXT`` (d, N) and returns ``(sum H*E, sum H*E*R, sum H_ij x_i.x_j, trace H)``, each over
-    i <= j, with ``R_ij = |x_i - x_j|^2``; dL/dlog(gamma) is ``-gamma/2`` times the second.
+    ``H`` (N, N): its upper triangle is read (the lower one is ignored); ``E`` the RBF part,
+    packed (see the module's docstring); ``XT`` (d, N) the points as columns; ``x2`` (N,)
+    their squared norms; ``K = E + linear X X^T`` (+ noise, which only the trace sees).
+    Writes dL/dX transposed into ``dXT`` (d, N) and returns ``(sum H*E, sum H*E*R,
+    sum H_ij x_i.x_j, trace H)``, each over i <= j, with ``R_ij = |x_i - x_j|^2``;
+    dL/dlog(gamma) is ``-gamma/2`` times the second.
     """
     d, n = XT.shape
     sum_m = 0.0
@@ -42,11 +112,12 @@ def triangle_gradients(H, E, XT, x2, gamma, linear, dXT):
     trace = 0.0
     m_row = np.empty(n)
     dXT[:, :] = 0.0
+    e_start = 0
     for i in range(n):
         # The diagonal: no X dependence through R; its linear part is 2 linear H_ii x_i.
         h_ii = H[i, i]
         trace += h_ii
-        sum_m += h_ii * E[i, i]
+        sum_m += h_ii * E[e_start]
         sum_hxx += h_ii * x2[i]
         # The pairs (i, j > i), each once: m = H_ij E_ij, and dK_ij/dx_i = gamma E_ij
         # (x_j - x_i) + linear x_j, dK_ij/dx_j = gamma E_ij (x_i - x_j) + linear x_i. The
@@ -56,7 +127,8 @@ def triangle_gradients(H, E, XT, x2, gamma, linear, dXT):
         count = n - start
         m_right = m_row[start:]
         h_right = H[i, start:]
-        e_right = E[i, start:]
+        e_right = E[e_start + 1:e_start + 1 + count]
+        e_start += count + 1
         x2_right = x2[start:]
         row_m = 0.0
         row_mx2 = 0.0

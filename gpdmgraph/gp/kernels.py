@@ -14,9 +14,10 @@ the gradients ``dL/dX`` and ``dL/dlog_theta`` of ``L = sum(G * K(X, X))`` by the
 form an objective needs. G need not be symmetric: K is, so only ``(G + G^T) / 2`` matters, and the
 objective passes ``2 tril(G) - diag(G)`` for its symmetric dL/dK, the one triangle LAPACK gives.
 The white term belongs to the training covariance only (``X2 is None``); cross-covariances with
-test points have none. ``*_parts`` build a training covariance together with the pieces its
-gradient reuses (the exponential, the row norms), so nothing is computed twice; ``buffers``
-lets a loop of same-sized evaluations reuse its N x N arrays instead of allocating them.
+test points have none. ``*_parts`` build one triangle of a training covariance (what the
+objective's LAPACK calls read) together with the pieces its gradient reuses (the exponential,
+packed, and the row norms), so nothing is computed twice; ``buffers`` lets a loop of
+same-sized evaluations reuse its N x N arrays instead of allocating them.
 """
 
 from __future__ import annotations
@@ -74,22 +75,46 @@ def _cross_rbf(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear:
 class Parts(NamedTuple):
     """What a training covariance's gradient reuses from building it."""
 
+    XT: np.ndarray
+    """The points as columns (d, N), contiguous."""
     x2: np.ndarray
     """Squared norms of X's rows (N,), so |x_i - x_j|^2 = x2_i + x2_j - 2 x_i.x_j."""
     E: np.ndarray
-    """The RBF part: scale * exp(-gamma/2 |x_i - x_j|^2) (scale: a1 for the dynamics, else 1)."""
+    """The RBF part scale * exp(-gamma/2 |x_i - x_j|^2) (scale: a1 for the dynamics, else 1),
+    its upper triangle packed row by row (``gp.contract``)."""
 
 
-def _rbf_parts(X: np.ndarray, gamma: float, scale: float, buffers: Buffers) -> Parts:
-    """Row norms and scale * exp(-gamma/2 |x_i - x_j|^2), in ``buffers``' arrays.
+def _training_parts(
+    X: np.ndarray, gamma: float, scale: float, linear: float, noise: float, buffers: Buffers
+) -> tuple[np.ndarray, Parts]:
+    """``scale exp(-gamma/2 R) + linear X X^T + noise I``'s upper triangle (C order; below the
+    diagonal is not written) and the :class:`Parts` of its gradient, in ``buffers``' arrays.
 
-    The exponent comes out of one matrix product of augmented points:
-    [gamma x_i, -h_i + log scale, -1] . [x_j, 1, h_j] = log scale - gamma/2 |x_i - x_j|^2 with
-    h = gamma/2 |x|^2, so building E takes two passes over the (N,N) array: the product and
-    ``exp``. The diagonal's exponent is set to exactly log scale (rounding could leave it a
-    hair above), and the floor clip runs only when some exponent can reach it:
-    |x_i - x_j|^2 <= 4 max |x|^2.
+    Compiled (``gp.contract``): the exponents of one triangle, numpy's ``exp`` over them in
+    place, then the covariance's triangle from them: three passes over half an N x N array
+    (the numpy version made five over the whole one, 0.17 ms at N = 323).
     """
+    from gpdmgraph.gp import contract  # numba loads on first use
+
+    n = X.shape[0]
+    XT = np.ascontiguousarray(X.T)
+    x2 = np.einsum("ij,ij->i", X, X)
+    E = buffers.get("E", (contract.packed_size(n),))
+    contract.packed_exponent(XT, x2, float(gamma), float(np.log(scale)), EXP_FLOOR, E)
+    np.exp(E, out=E)
+    K = buffers.get("K", (n, n))
+    contract.fill_upper(E, XT, float(linear), float(noise + JITTER), K)
+    return K, Parts(XT, x2, E)
+
+
+def _training(X: np.ndarray, gamma: float, scale: float, linear: float, noise: float):
+    """The whole training covariance (both triangles) in numpy, for one-off uses (the
+    closed-form W, prediction's cache); the fit uses the compiled triangle, which tests check
+    against this. The exponent comes out of one matrix product of augmented points:
+    [gamma x_i, -h_i + log scale, -1] . [x_j, 1, h_j] = log scale - gamma/2 |x_i - x_j|^2 with
+    h = gamma/2 |x|^2; the diagonal's exactly log scale, the floor clip only where some exponent
+    can reach it (|x_i - x_j|^2 <= 4 max |x|^2). Unchanged since models were first saved, so a
+    saved model predicts the same to the bit."""
     n, d = X.shape
     x2 = np.einsum("ij,ij->i", X, X)
     half = (0.5 * gamma) * x2
@@ -101,31 +126,35 @@ def _rbf_parts(X: np.ndarray, gamma: float, scale: float, buffers: Buffers) -> P
     right[:, :d] = X
     right[:, d] = 1.0
     right[:, d + 1] = half
-    E = np.matmul(left, right.T, out=buffers.get("E", (n, n)))
+    E = left @ right.T
     E.flat[::n + 1] = np.log(scale)
     if np.log(scale) - 2.0 * gamma * float(x2.max()) < EXP_FLOOR:
         np.maximum(E, EXP_FLOOR, out=E)
     np.exp(E, out=E)
-    return Parts(x2, E)
+    if linear:
+        K = np.matmul(linear * X, X.T)
+        K += E
+    else:
+        K = E
+    K.flat[::n + 1] += noise + JITTER
+    return K
 
 
 def rbf_white(X: np.ndarray, log_beta: np.ndarray, X2: np.ndarray | None = None) -> np.ndarray:
     """Mapping kernel: training covariance K(X, X) (with noise) or cross-covariance K(X, X2)."""
+    gamma = np.exp(log_beta[0])
     if X2 is not None:
-        return _cross_rbf(X, X2, np.exp(log_beta[0]), 1.0, 0.0)
-    return rbf_white_parts(X, log_beta)[0]
+        return _cross_rbf(X, X2, gamma, 1.0, 0.0)
+    return _training(X, gamma, 1.0, 0.0, np.exp(-log_beta[1]))
 
 
 def rbf_white_parts(
     X: np.ndarray, log_beta: np.ndarray, buffers: Buffers | None = None
 ) -> tuple[np.ndarray, Parts]:
-    """Mapping training covariance K (noise included) and the :class:`Parts` of its gradient."""
-    buffers = buffers or Buffers()
-    parts = _rbf_parts(X, np.exp(log_beta[0]), 1.0, buffers)
-    K = buffers.get("K", parts.E.shape)
-    np.copyto(K, parts.E)
-    K.flat[::len(K) + 1] += np.exp(-log_beta[1]) + JITTER
-    return K, parts
+    """Mapping training covariance K's upper triangle (noise included; below the diagonal is
+    not written) and the :class:`Parts` of its gradient."""
+    return _training_parts(X, np.exp(log_beta[0]), 1.0, 0.0, np.exp(-log_beta[1]),
+                           buffers or Buffers())
 
 
 def rbf_white_diag(n: int, log_beta: np.ndarray) -> np.ndarray:
@@ -145,10 +174,9 @@ def _triangle_sums(X: np.ndarray, H: np.ndarray, parts: Parts, gamma: float, lin
     """dL/dX (N,d) and the sums of :func:`gp.contract.triangle_gradients` for triangle H."""
     from gpdmgraph.gp.contract import triangle_gradients  # numba loads on first use
 
-    XT = np.ascontiguousarray(X.T)
-    dXT = np.empty_like(XT)
-    sums = triangle_gradients(np.ascontiguousarray(H), parts.E, XT, parts.x2, float(gamma),
-                              float(linear), dXT)
+    dXT = np.empty_like(parts.XT)
+    sums = triangle_gradients(np.ascontiguousarray(H), parts.E, parts.XT, parts.x2,
+                              float(gamma), float(linear), dXT)
     return dXT.T, sums
 
 
@@ -182,23 +210,19 @@ def rbf_linear_white(
     X: np.ndarray, log_alpha: np.ndarray, X2: np.ndarray | None = None
 ) -> np.ndarray:
     """Dynamics kernel: training covariance K(X, X) (with noise) or cross-covariance K(X, X2)."""
+    a1, a2, a3, a4 = np.exp(log_alpha)
     if X2 is not None:
-        a1, a2, a3, _ = np.exp(log_alpha)
         return _cross_rbf(X, X2, a2, a1, a3)
-    return rbf_linear_white_parts(X, log_alpha)[0]
+    return _training(X, a2, a1, a3, 1.0 / a4)
 
 
 def rbf_linear_white_parts(
     X: np.ndarray, log_alpha: np.ndarray, buffers: Buffers | None = None
 ) -> tuple[np.ndarray, Parts]:
-    """Dynamics training covariance K (noise included) and the :class:`Parts` of its gradient."""
-    buffers = buffers or Buffers()
+    """Dynamics training covariance K's upper triangle (noise included; below the diagonal is
+    not written) and the :class:`Parts` of its gradient."""
     a1, a2, a3, a4 = np.exp(log_alpha)
-    parts = _rbf_parts(X, a2, a1, buffers)
-    K = np.matmul(a3 * X, X.T, out=buffers.get("K", parts.E.shape))
-    K += parts.E
-    K.flat[::len(K) + 1] += 1.0 / a4 + JITTER
-    return K, parts
+    return _training_parts(X, a2, a1, a3, 1.0 / a4, buffers or Buffers())
 
 
 def rbf_linear_white_diag(Z: np.ndarray, log_alpha: np.ndarray) -> np.ndarray:

@@ -48,9 +48,9 @@ def gaussian_term(
     """-log N(Y | 0, K) for the D columns of Y (N,D), H = 2 triu(G) - diag(G) for G = dL/dK
     (so that sum(H * dK) = sum(G * dK) for symmetric dK), and K^-1 Y.
 
-    K (C-ordered, symmetric) is overwritten: H is its upper triangle, in K's memory (below the
-    diagonal is left over from K). In Fortran order (``K.T``) that triangle is the lower one,
-    where L^-1, then K^-1 are formed in place.
+    Only K's upper triangle (C order) is read, and overwritten: H is that triangle, in K's
+    memory (below the diagonal nothing is read or written). In Fortran order (``K.T``) that
+    triangle is the lower one, where L^-1, then K^-1 are formed in place.
     """
     n, dim = Y.shape
     buffers = buffers if buffers is not None else linalg.Buffers()
