@@ -213,8 +213,8 @@ def test_in_place_routines_refuse_arrays_they_cannot_address():
         with pytest.raises(ValueError, match="Fortran-ordered"):
             linalg.cholesky_lower_inplace(bad)
     with pytest.raises(ValueError, match="Fortran-ordered"):
-        linalg.lower_times_inplace(K, np.ones((4, 2)))  # a C-ordered panel
+        linalg.inverse_factor_times_inplace(K, np.ones((4, 2)))  # a C-ordered panel
     with pytest.raises(ValueError, match="Fortran-ordered"):
-        linalg.rank_update_lower_inplace(K, np.ones((3, 2), order="F"), -1.0, 1.0)  # 3 rows
-    linalg.lower_times_inplace(K, B := np.ones((4, 2), order="F"))  # the good ones run
+        linalg.inverse_and_update_inplace(K, np.ones((3, 2), order="F"), -1.0, 1.0)  # 3 rows
+    linalg.inverse_factor_times_inplace(K, B := np.ones((4, 2), order="F"))  # the good ones run
     np.testing.assert_array_equal(B, np.ones((4, 2)))

@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from gpdmgraph.errors import FitError, ModelFileError
-from gpdmgraph.gp import GPDM, linalg, objective
+from gpdmgraph.gp import GPDM, kernels, linalg, objective
 from gpdmgraph.gp.gpdm import _dynamics_indices, _whitened_pca
 
 
@@ -229,6 +229,31 @@ def test_pose_mean_equals_predict_pose_mean(lds_fit):
     model = lds_fit[2]
     Z = model.Z_[:40] + 0.05
     assert np.allclose(model.pose_mean(Z), model.predict_pose(Z)[0], atol=1e-12)
+
+
+def test_closed_form_weights_minimise_the_objective_over_w():
+    """w_m^2 = N / (y_m' K^-1 y_m + 1/kappa^2) (through L^-1, in reused buffers) is the W
+    where the objective's derivative in each w_m vanishes, and the direct solve's value."""
+    rng = np.random.default_rng(5)
+    X, Y = rng.normal(size=(70, 3)), rng.normal(size=(70, 4))
+    log_beta = np.array([0.2, 3.0])
+    buffers = linalg.Buffers()
+    w = objective.closed_form_weights(X, Y, log_beta, buffers)
+    K = kernels.rbf_white(X, log_beta)
+    quad = np.sum(Y * np.linalg.solve(K, Y), axis=0)
+    np.testing.assert_allclose(w, np.sqrt(70 / (quad + 1 / objective.KAPPA**2)), rtol=1e-10)
+    pairs = _dynamics_indices([70])
+    la = np.array([0.1, -0.2, -1.0, 3.0])
+
+    def total(v: np.ndarray) -> float:
+        return (objective.negative_log_posterior(X, Y * v, log_beta, la, pairs)[0]
+                + objective.weight_terms(v, 70))
+
+    for m in range(4):
+        step = np.zeros(4)
+        step[m] = 1e-5
+        assert abs(total(w + step) - total(w - step)) / 2e-5 < 1e-4
+    np.testing.assert_array_equal(objective.closed_form_weights(X, Y, log_beta, buffers), w)
 
 
 def test_reused_buffers_give_the_same_objective():

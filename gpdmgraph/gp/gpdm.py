@@ -147,12 +147,13 @@ class GPDM:
         Ys = (Y - mean) / scale
         lengths = [len(s) for s in seqs]
         pairs = _dynamics_indices(lengths)
+        buffers = linalg.Buffers()
         if warm_start is not None:
             X, log_beta, log_alpha, w = self._warm_init(warm_start, seqs, Ys, scale)
         else:
             X = _whitened_pca(Ys, d)
             log_beta, log_alpha = LOG_BETA_INIT.copy(), LOG_ALPHA_INIT.copy()
-            w = objective.closed_form_weights(X, Ys, log_beta)
+            w = objective.closed_form_weights(X, Ys, log_beta, buffers.child("mapping"))
         lam = Ys.shape[1] / d if self.balanced else 1.0
         n, nx = X.shape[0], X.size
         budget = int(self.max_iter) * int(self.n_rounds)
@@ -160,7 +161,6 @@ class GPDM:
         theta = np.concatenate([X.ravel(), log_beta, log_alpha])
         total_iter = 0
         best: dict = {}
-        buffers = linalg.Buffers()
 
         def fun(th: np.ndarray) -> tuple[float, np.ndarray]:
             Xc = th[:nx].reshape(n, d)
@@ -212,7 +212,8 @@ class GPDM:
                 theta = best["theta"]
             X = theta[:nx].reshape(n, d)
             try:
-                w = objective.closed_form_weights(X, Ys, theta[nx:nx + 2])
+                w = objective.closed_form_weights(X, Ys, theta[nx:nx + 2],
+                                                  buffers.child("mapping"))
             except np.linalg.LinAlgError as exc:
                 raise FitError(f"mapping covariance is not positive definite ({exc})") from exc
         if self.callback is not None:
@@ -228,7 +229,7 @@ class GPDM:
         self.n_iter_ = total_iter
         self.round_stops_ = stops
         self.objective_ = objective.negative_log_posterior(
-            self.Z_, Ys * w, self.log_beta_, self.log_alpha_, pairs, lam)[0] \
+            self.Z_, Ys * w, self.log_beta_, self.log_alpha_, pairs, lam, buffers)[0] \
             + objective.weight_terms(w, n)
         if not (np.isfinite(self.objective_) and np.all(np.isfinite(self.Z_))):
             raise FitError("GPDM fit produced a non-finite model")

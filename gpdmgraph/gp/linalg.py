@@ -23,6 +23,7 @@ read or written: what lies above the diagonal is left as it was.
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 
 import numpy as np
 from scipy.linalg import cython_blas, cython_lapack
@@ -149,18 +150,23 @@ class _Plan:
 
     def __init__(self) -> None:
         self.calls: list[tuple] = []
-        self.held: list[_Ints] = []
+        self.held: list = []
         self.checks: list[tuple[_Ints, str]] = []
 
     def ints(self, *values: int, failure: str | None = None) -> list[int]:
-        """Addresses of a new held argument set (the info word last); with ``failure`` (a
-        message opening a parenthesis for the info word), its info word is checked after the
-        calls, and a nonzero one raises that message."""
+        """Addresses of a new held argument set (the info word last); with ``failure``, its
+        info word is checked after the calls, and a nonzero one raises that message."""
         ints = _Ints(*values)
         self.held.append(ints)
         if failure is not None:
             self.checks.append((ints, failure))
         return ints.addresses
+
+    def doubles(self, *values: float) -> list[int]:
+        """Addresses of new held double arguments."""
+        array = (ctypes.c_double * len(values))(*values)
+        self.held.append(array)
+        return [ctypes.addressof(array) + 8 * i for i in range(len(values))]
 
     def run(self) -> None:
         """Make the calls; raise ``np.linalg.LinAlgError`` if a leaf reported failure."""
@@ -168,25 +174,25 @@ class _Plan:
             routine(*args)
         for ints, message in self.checks:
             if ints.info != 0:
-                raise np.linalg.LinAlgError(f"{message} info={ints.info} in a leaf block)")
+                raise np.linalg.LinAlgError(f"{message}, info={ints.info}")
 
 
+_NOT_POSITIVE = "covariance is not positive definite (potrf on a leaf block)"
+_SINGULAR = "singular triangular factor (trtri on a leaf block)"
 _PLANS: dict[tuple, _Plan] = {}
 _PLANS_KEPT = 32
-"""Plans kept (a fit uses two; the cache is emptied when it would grow past this)."""
+"""Plans kept (a fit uses four; the cache is emptied when it would grow past this)."""
 
 
-def _cached_plan(build, address: int, n: int, lda: int) -> _Plan:
-    """The plan ``build(address, n, lda, plan)`` makes for the n x n block at ``address``.
-
-    A routine's calls depend only on (address, n, lda), so they are planned once and replayed:
-    a fit works on the same two buffers hundreds of times.
-    """
-    key = (build, address, n, lda)
+def _cached_plan(key: tuple, build: Callable[[_Plan], None]) -> _Plan:
+    """The plan ``build`` fills, cached under ``key`` (what its calls depend on: the routine,
+    the arrays' addresses, sizes and scalars). Planned once, replayed: a fit works on the same
+    buffers hundreds of times, and building a call's ctypes arguments costs more than the
+    call."""
     plan = _PLANS.get(key)
     if plan is None:
         plan = _Plan()
-        build(address, n, lda, plan)
+        build(plan)
         if len(_PLANS) >= _PLANS_KEPT:
             _PLANS.clear()
         _PLANS[key] = plan
@@ -205,7 +211,7 @@ def _plan_inverse(address: int, n: int, lda: int, plan: _Plan) -> None:
     inverse, by halves: [[A, 0], [B, C]]^-1 = [[A^-1, 0], [-C^-1 B A^-1, C^-1]]: invert A and
     C in place, then two triangular products on B in place."""
     if n <= LEAF:
-        n_, lda_, info = plan.ints(n, lda, failure="singular triangular factor (trtri")
+        n_, lda_, info = plan.ints(n, lda, failure=_SINGULAR)
         plan.calls.append((_dtrtri, (_L, _N, n_, address, lda_, info)))
         return
     h, a, b, c = _blocks(address, n, lda)
@@ -224,9 +230,9 @@ def _plan_inverse_factor(address: int, n: int, lda: int, plan: _Plan) -> None:
     is a triangular product or a rank update (no triangular solve: OpenBLAS's trsm runs at less
     than half their speed here); LAPACK's potrf and trtri do the leaves."""
     if n <= LEAF:
-        n_, lda_, info = plan.ints(n, lda, failure="covariance is not positive definite (potrf")
+        n_, lda_, info = plan.ints(n, lda, failure=_NOT_POSITIVE)
         plan.calls.append((_dpotrf, (_L, n_, address, lda_, info)))
-        n_, lda_, info = plan.ints(n, lda, failure="singular triangular factor (trtri")
+        n_, lda_, info = plan.ints(n, lda, failure=_SINGULAR)
         plan.calls.append((_dtrtri, (_L, _N, n_, address, lda_, info)))
         return
     h, a, b, c = _blocks(address, n, lda)
@@ -248,13 +254,51 @@ def inverse_factor_inplace(F: np.ndarray) -> None:
     Raises ``np.linalg.LinAlgError`` if K is not positive definite.
     """
     _check_square(F)
-    _cached_plan(_plan_inverse_factor, _address(F), F.shape[0], F.shape[0]).run()
+    n, address = F.shape[0], _address(F)
+    _cached_plan(("inverse factor", address, n),
+                 lambda plan: _plan_inverse_factor(address, n, n, plan)).run()
+
+
+def inverse_factor_times_inplace(F: np.ndarray, B: np.ndarray) -> None:
+    """:func:`inverse_factor_inplace` on F, then B <- L^-1 B for B (n, k) Fortran-ordered,
+    in place (one cached plan for both: the first half of a Gaussian log-density)."""
+    _check_panel(F, B)
+    (n, k), a, b = B.shape, _address(F), _address(B)
+
+    def build(plan: _Plan) -> None:
+        _plan_inverse_factor(a, n, n, plan)
+        n_, k_, _ = plan.ints(n, k)
+        plan.calls.append((_dtrmm, (_L, _L, _N, _N, n_, k_, _ONE, a, n_, b, n_)))
+
+    _cached_plan(("inverse factor times", a, n, b, k), build).run()
+
+
+def inverse_and_update_inplace(F: np.ndarray, B: np.ndarray, alpha: float,
+                               beta: float) -> None:
+    """With L^-1 in the lower triangle of Fortran-ordered F: B <- L^-T B (so an L^-1 Y there
+    becomes K^-1 Y), then F's lower triangle <- alpha B B^T + beta K^-1, K^-1 = L^-T L^-1 by
+    ``lauum``, for B (n, k) Fortran-ordered (one cached plan: the second half of a Gaussian
+    log-density, whose dL/dK this is for alpha = -1, beta = k)."""
+    _check_panel(F, B)
+    (n, k), a, b = B.shape, _address(F), _address(B)
+
+    def build(plan: _Plan) -> None:
+        n_, k_, _ = plan.ints(n, k)
+        plan.calls.append((_dtrmm, (_L, _L, _T, _N, n_, k_, _ONE, a, n_, b, n_)))
+        n_, _, info = plan.ints(n, n, failure="lauum failed")
+        plan.calls.append((_dlauum, (_L, n_, a, n_, info)))
+        n_, k_, _ = plan.ints(n, k)
+        scale, weight = plan.doubles(alpha, beta)
+        plan.calls.append((_dsyrk, (_L, _N, n_, k_, scale, b, n_, weight, a, n_)))
+
+    _cached_plan(("inverse and update", a, n, b, k, float(alpha), float(beta)), build).run()
 
 
 def invert_lower_inplace(F: np.ndarray) -> None:
     """Overwrite the lower triangle L of Fortran-ordered F with L^-1."""
     _check_square(F)
-    _cached_plan(_plan_inverse, _address(F), F.shape[0], F.shape[0]).run()
+    n, address = F.shape[0], _address(F)
+    _cached_plan(("inverse", address, n), lambda plan: _plan_inverse(address, n, n, plan)).run()
 
 
 def lower_product_inplace(F: np.ndarray) -> None:
@@ -271,27 +315,6 @@ def _check_panel(F: np.ndarray, B: np.ndarray) -> None:
     if not (B.flags.f_contiguous and B.dtype == np.float64 and B.ndim == 2
             and B.shape[0] == F.shape[0]):
         raise ValueError(f"expected a Fortran-ordered float64 ({F.shape[0]}, k) array")
-
-
-def lower_times_inplace(F: np.ndarray, B: np.ndarray, transpose: bool = False) -> None:
-    """B <- T B (or T^T B) for the lower triangle T of Fortran-ordered F, B (n, k) Fortran-
-    ordered, in place."""
-    _check_panel(F, B)
-    n, k = B.shape
-    ints = _Ints(n, k)
-    _dtrmm(_L, _L, _T if transpose else _N, _N, ints.addresses[0], ints.addresses[1], _ONE,
-           _address(F), ints.addresses[0], _address(B), ints.addresses[0])
-
-
-def rank_update_lower_inplace(F: np.ndarray, A: np.ndarray, alpha: float, beta: float) -> None:
-    """F's lower triangle <- alpha A A^T + beta F's, for A (n, k) Fortran-ordered (``syrk``)."""
-    _check_panel(F, A)
-    n, k = A.shape
-    ints = _Ints(n, k)
-    scalars = (ctypes.c_double * 2)(alpha, beta)
-    base = ctypes.addressof(scalars)
-    _dsyrk(_L, _N, ints.addresses[0], ints.addresses[1], base, _address(A), ints.addresses[0],
-           base + 8, _address(F), ints.addresses[0])
 
 
 def cholesky_inplace(K: np.ndarray) -> np.ndarray:

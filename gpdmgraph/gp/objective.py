@@ -28,7 +28,6 @@ from __future__ import annotations
 from concurrent.futures import Executor, wait
 
 import numpy as np
-from scipy.linalg import cho_solve, cholesky
 
 from gpdmgraph.gp import kernels, linalg
 
@@ -55,21 +54,20 @@ def gaussian_term(
     n, dim = Y.shape
     buffers = buffers if buffers is not None else linalg.Buffers()
     F = K.T
-    linalg.inverse_factor_inplace(F)  # L^-1 for K = L L^T
-    logdet = -2.0 * np.sum(np.log(np.diagonal(F)))
-    # B = L^-1 Y, then A = L^-T B = K^-1 Y in the same (Fortran-ordered) array: two triangular
-    # products with L^-1 before it becomes K^-1 (measured 10 % cheaper than one symmetric
-    # product with K^-1 afterwards), and Y' K^-1 Y = |B|^2.
     A = buffers.get("A", (n, dim), order="F")
     np.copyto(A, Y)
-    linalg.lower_times_inplace(F, A)  # B
+    # L^-1 (K = L L^T) in K's memory and B = L^-1 Y, so Y' K^-1 Y = |B|^2; then A = L^-T B =
+    # K^-1 Y in the same (Fortran-ordered) array (two triangular products with L^-1 measured
+    # 10 % cheaper than one symmetric product with K^-1 afterwards), K^-1 = L^-T L^-1, and
+    # 2 G = dim K^-1 - A A^T for G = dL/dK = dim/2 K^-1 - 1/2 A A^T.
+    linalg.inverse_factor_times_inplace(F, A)
+    logdet = -2.0 * np.sum(np.log(np.diagonal(F)))
     quad = float(np.vdot(A, A))
-    linalg.lower_times_inplace(F, A, transpose=True)
-    linalg.lower_product_inplace(F)  # K^-1
+    linalg.inverse_and_update_inplace(F, A, -1.0, float(dim))
     value = 0.5 * dim * logdet + 0.5 * quad + 0.5 * n * dim * LOG_2PI
-    # G = dim/2 K^-1 - 1/2 A A^T; in the triangle form H its off-diagonal entries double.
-    linalg.rank_update_lower_inplace(F, A, -1.0, float(dim))
-    K.flat[::n + 1] *= 0.5
+    # In the triangle form H the off-diagonal entries of G double: 2 G is that, but for the
+    # diagonal.
+    K.reshape(-1)[::n + 1] *= 0.5
     return float(value), K, A
 
 
@@ -117,12 +115,18 @@ def dynamics_term(
     return float(value), dX, dlog
 
 
-def closed_form_weights(X: np.ndarray, Y: np.ndarray, log_beta: np.ndarray) -> np.ndarray:
-    """W minimising the objective for fixed X, beta: w_m^2 = N / (y_m' K^-1 y_m + 1/kappa^2)."""
-    K = kernels.rbf_white(X, log_beta)
-    L = cholesky(K, lower=True, check_finite=False)
-    A = cho_solve((L, True), Y, check_finite=False)
-    quad = np.sum(A * Y, axis=0)
+def closed_form_weights(
+    X: np.ndarray, Y: np.ndarray, log_beta: np.ndarray, buffers: linalg.Buffers | None = None
+) -> np.ndarray:
+    """W minimising the objective for fixed X, beta: w_m^2 = N / (y_m' K^-1 y_m + 1/kappa^2),
+    with y_m' K^-1 y_m = |L^-1 y_m|^2 (the mapping term's triangle and L^-1, in ``buffers``'
+    arrays if given)."""
+    buffers = buffers if buffers is not None else linalg.Buffers()
+    K, _ = kernels.rbf_white_parts(X, log_beta, buffers)
+    B = buffers.get("A", Y.shape, order="F")
+    np.copyto(B, Y)
+    linalg.inverse_factor_times_inplace(K.T, B)
+    quad = np.einsum("ij,ij->j", B, B)
     return np.sqrt(X.shape[0] / (quad + 1.0 / KAPPA**2))
 
 
