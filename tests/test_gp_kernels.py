@@ -185,16 +185,19 @@ def test_compiled_triangle_is_the_dense_covariance(n, parts, dense, log_theta, g
     np.testing.assert_array_equal(got.XT, X.T)
 
 
-def test_compiled_contraction_never_compiles_at_call_time():
+def test_compiled_parts_never_compile_at_call_time():
     """Compiled for one signature when imported (from numba's disk cache): a fit cannot
-    trigger a compile inside a timed loop, and other types are refused rather than compiled."""
-    from gpdmgraph.gp import contract
+    trigger a compile inside a timed loop, and other types are refused rather than compiled
+    (the compiled LAPACK/BLAS loop also refuses a call it cannot make)."""
+    from gpdmgraph.gp import calls, contract
 
     X, G = _data()
+    linalg.inverse_factor_inplace(np.eye(3, order="F"))
     kernels.rbf_white_grad(X, np.array([0.4, 3.0]), G)
     kernels.rbf_linear_white_grad(X[:5, :2], np.array([0.2, -0.3, -1.5, 4.0]), G[:5, :5])
-    compiled = (contract.triangle_gradients, contract.packed_exponent, contract.fill_upper)
-    assert [len(f.signatures) for f in compiled] == [1, 1, 1]
+    compiled = (contract.triangle_gradients, contract.packed_exponent, contract.fill_upper,
+                calls.run_calls)
+    assert [len(f.signatures) for f in compiled] == [1, 1, 1, 1]
     packed = np.ones(contract.packed_size(len(X)))
     with pytest.raises(TypeError, match="No matching definition"):
         contract.triangle_gradients(G.astype(np.float32), packed, X.T.copy(), X[:, 0].copy(),
@@ -202,7 +205,11 @@ def test_compiled_contraction_never_compiles_at_call_time():
     with pytest.raises(TypeError, match="No matching definition"):
         contract.packed_exponent(X.T.copy(), X[:, 0].copy(), 1.0, 0.0, -700.0,
                                  packed.astype(np.float32))
-    assert [len(f.signatures) for f in compiled] == [1, 1, 1]
+    with pytest.raises(TypeError, match="No matching definition"):
+        calls.run_calls(np.zeros((1, 13), dtype=np.int64))
+    with pytest.raises(ValueError, match="7 arguments"):
+        calls.call_table([(1, (0,) * 7)])
+    assert [len(f.signatures) for f in compiled] == [1, 1, 1, 1]
 
 
 def test_in_place_routines_refuse_arrays_they_cannot_address():

@@ -16,8 +16,12 @@ K^-1, with no copies and no scratch arrays. scipy's f2py wrappers cannot do that
 a sub-block (they copy anything that is not contiguous, and a block of a matrix is not), so the
 blocked routines call the LAPACK/BLAS routines through the function pointers that
 ``scipy.linalg.cython_blas`` / ``cython_lapack`` publish, with the leading dimension of the
-whole array; a call costs about a microsecond and releases the GIL. Only lower triangles are
-read or written: what lies above the diagonal is left as it was.
+whole array. Their calls are planned once per (buffer, size) and the plan is replayed by a
+compiled loop (``gp.calls``) that holds no GIL: through ctypes each call cost about a
+microsecond and a GIL hand-over, which with the objective's two terms on two threads made the
+threads wait for each other (one evaluation there 3.73 -> 2.49 ms, min of 600 interleaved, at
+load ~6.5; one thread 3.47 -> 3.30 ms). Only lower triangles are read or written: what lies
+above the diagonal is left as it was.
 """
 
 from __future__ import annotations
@@ -39,6 +43,11 @@ def _cython_function(module, name: str, n_args: int):
     get_pointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
     address = get_pointer(capsule, get_name(capsule))
     return ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * n_args)(address)
+
+
+def _routine_address(routine) -> int:
+    """The address of a ctypes function made by :func:`_cython_function`."""
+    return ctypes.cast(routine, ctypes.c_void_p).value
 
 
 _dpotrf = _cython_function(cython_lapack, "dpotrf", 5)  # uplo, n, a, lda, info
@@ -152,6 +161,7 @@ class _Plan:
         self.calls: list[tuple] = []
         self.held: list = []
         self.checks: list[tuple[_Ints, str]] = []
+        self.table: np.ndarray | None = None
 
     def ints(self, *values: int, failure: str | None = None) -> list[int]:
         """Addresses of a new held argument set (the info word last); with ``failure``, its
@@ -169,9 +179,14 @@ class _Plan:
         return [ctypes.addressof(array) + 8 * i for i in range(len(values))]
 
     def run(self) -> None:
-        """Make the calls; raise ``np.linalg.LinAlgError`` if a leaf reported failure."""
-        for routine, args in self.calls:
-            routine(*args)
+        """Make the calls (in compiled code, one GIL release for all: ``gp.calls``); raise
+        ``np.linalg.LinAlgError`` if a leaf reported failure."""
+        from gpdmgraph.gp import calls  # numba loads on first use
+
+        if self.table is None:
+            self.table = calls.call_table([(_routine_address(routine), args)
+                                           for routine, args in self.calls])
+        calls.run_calls(self.table)
         for ints, message in self.checks:
             if ints.info != 0:
                 raise np.linalg.LinAlgError(f"{message}, info={ints.info}")
