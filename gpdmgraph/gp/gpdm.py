@@ -319,6 +319,12 @@ class GPDM:
         var -= _quad_form(Ks, self._Kx_inv)
         return mean, np.maximum(var, np.exp(-self.log_alpha_[3]))
 
+    def dynamics_mean(self, Z: np.ndarray) -> np.ndarray:
+        """Dynamics mean (P,d) only, for latent Z (P,d): skips :meth:`predict_next`'s variance
+        where many points are stepped (the graph's landing refinement)."""
+        Z = np.atleast_2d(np.asarray(Z, dtype=np.float64))
+        return kernels.rbf_linear_white(Z, self.log_alpha_, self._Xin) @ self._dyn_alpha
+
     def predict_pose(self, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pose mean (P,D) in the original units and predictive variance (P,) for latent Z (P,d).
 

@@ -76,7 +76,7 @@ class SwitchingGPDM(LatentSpaces):
             return new_space, new_z, counts
         target = np.where(at_end[leave], end[leave],
                           cont.uniform_targets(g[leave], open_[leave], rng))
-        dest, landed = cont.land(g[leave], target, z[leave], s.landing_noise, rng)
+        dest, landed = self.jump(g[leave], target, space[leave], z[leave], ~at_end[leave], rng)
         new_space[leave], new_z[leave] = dest, landed
         np.add.at(counts, (space[leave], dest), 1)
         return new_space, new_z, counts

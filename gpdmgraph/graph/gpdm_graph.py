@@ -137,7 +137,7 @@ class GPDMGraph(LatentSpaces):
             pick = rng.random(int(free.sum())) * cum[:, -1]
             exit_ = np.minimum((cum <= pick[:, None]).sum(axis=1), cum.shape[1] - 1)
             target[free] = targets[g[leave[free]], exit_]
-        dest, landed = cont.land(g[leave], target, z[leave], s.landing_noise, rng)
+        dest, landed = self.jump(g[leave], target, space[leave], z[leave], ~at_end[leave], rng)
         new_space[leave], new_z[leave] = dest, landed
         np.add.at(counts, (space[leave], dest), 1)
         return new_space, new_z, counts

@@ -17,7 +17,7 @@ import numpy as np
 
 from gpdmgraph.errors import FitError
 from gpdmgraph.gp import GPDM
-from gpdmgraph.graph import seeding
+from gpdmgraph.graph import refine, seeding
 from gpdmgraph.graph.continuation import Continuation, build_timeline
 from gpdmgraph.graph.segment import Segment
 from gpdmgraph.motion.distance import joint_weights, paired_distance, quat_distance
@@ -79,6 +79,28 @@ class TransitionSettings:
 
     seed_temperature: float = 0.5
     """Eq. 12's scale as a fraction of the mean seed distance: q(c) = exp(-d_c / (t * mean d))."""
+
+    landing_refine_steps: int = 0
+    """Gauss-Newton steps that move a jumper's landing point so that its next pose continues the
+    particle's own predicted next pose (``gpdmgraph.graph.refine``); 0 (the default): land on
+    the target's point plus the offset, unrefined. Links (a space's last frame) and jumps whose
+    target matches worse than ``refine_max_cost`` are never refined. On the walking graph 3
+    steps take a jump's one-step Eq. 8 error from 19.5x to 13.0x staying's
+    (``benchmarks/jump_bounds.py``), but tracking does not follow: paired on Table 3's cells
+    (10 cells x 2 filter seeds, refined - unrefined) the graph moves by -19.7 mm [-52.3, +10.1]
+    on gesture, -0.5 [-1.4, +0.5] walking, -1.2 [-6.6, +4.7] jogging, and the switching GPDM
+    (same landing) gets worse on gesture, +24.2 [+9.1, +40.0] (1 step: +15.6 [+1.0, +29.9])."""
+
+    refine_max_cost: float = 0.1
+    """Only jumps whose target matches the particle's frame better than this (match cost, as
+    ``jump_threshold``) are refined: a far target is another motion (refining every jump, the
+    switching GPDM on gesture: +36.6 mm [+9.6, +71.0] paired)."""
+
+    refine_height_mm: float = 60.0
+    """In the refinement's residual a pelvis-height difference of this many mm weighs as much as
+    Eq. 8 distance 1 (squared). On the walking graph (``benchmarks/jump_bounds.py``) 30 mm keeps
+    the pelvis within 1.2 mm but the pose at 15.8x staying's error, 60 mm 2.4 mm and 13.0x, no
+    height term 4.5 mm and 11.3x (the best landing point's bound: 11.0x)."""
 
 
 @dataclass(frozen=True)
@@ -206,6 +228,66 @@ class LatentSpaces:
             m = space == k
             if np.any(m):
                 out[m] = g.pose_mean(z[m])
+        return out
+
+    @functools.cached_property
+    def _refine_weights(self) -> np.ndarray:
+        """(D,) pose-vector weights of the landing refinement's residual (see
+        ``gpdmgraph.graph.refine``): sqrt(Eq. 8 weight) / 2 per joint component, the tilt 1 / 2,
+        the pelvis height 1 / ``refine_height_mm``, root velocities 0."""
+        spec = self.spec
+        joint_of_column = np.nonzero(spec.keep)[0] + 1
+        position = {int(j): i + 1 for i, j in enumerate(spec.moving_joints)}
+        w = np.zeros(spec.dim)
+        w[:len(joint_of_column)] = 0.5 * np.sqrt(
+            self._weights[[position[int(j)] for j in joint_of_column]])
+        root = spec.dim - len(ROOT_TERMS)
+        height_mm = self.settings.refine_height_mm
+        w[root] = 1.0 / height_mm if height_mm > 0 else 0.0
+        w[root + 1:root + 3] = 0.5 * np.sqrt(self._weights[0])
+        return w
+
+    def refine_landing(self, space: np.ndarray, z: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """(P, d) landing points z (P, d) in spaces ``space`` (P,) moved by
+        ``landing_refine_steps`` Gauss-Newton steps so that each one's next decoded pose nears
+        ``goal`` (P, D), its own predicted next pose (:mod:`gpdmgraph.graph.refine`)."""
+        space = np.asarray(space, dtype=np.int64)
+        out = np.array(z, dtype=float)
+        steps = int(self.settings.landing_refine_steps)
+        if steps <= 0:
+            return out
+        for k in np.unique(space):
+            m = space == k
+            out[m] = refine.refine(self.gpdms[k], out[m], goal[m], self._refine_weights,
+                                   float(self._spread[k]), steps)
+        return out
+
+    def jump(self, phase: np.ndarray, target: np.ndarray, space: np.ndarray, z: np.ndarray,
+             refined: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Spaces and latent points of jumpers (their phases, targets, spaces and latent points):
+        the landing rule of :meth:`Continuation.land`, the landing refined where ``refined``
+        and the target's match cost is under ``refine_max_cost`` (to each jumper's own
+        predicted next pose), then the landing noise."""
+        cont, s = self.continuation, self.settings
+        dest, landed = cont.land(phase, target, z, 0.0, rng)
+        fine = np.zeros(0, dtype=np.int64)
+        if s.landing_refine_steps > 0:
+            fine = np.flatnonzero(refined & (cont.cost[phase, target] < s.refine_max_cost))
+        if len(fine):
+            own = self.decode(space[fine], self.intra_mean(space[fine], z[fine]))
+            landed[fine] = self.refine_landing(dest[fine], landed[fine], own)
+        if s.landing_noise > 0:
+            landed = landed + s.landing_noise * self._spread[dest][:, None] \
+                * rng.standard_normal(z.shape)
+        return dest, landed
+
+    def intra_mean(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(P, d) each space's mean dynamics step, no noise."""
+        space = np.asarray(space)
+        out = np.empty_like(np.asarray(z, dtype=float))
+        for k in np.unique(space):
+            m = space == k
+            out[m] = self.gpdms[k].dynamics_mean(z[m])
         return out
 
     @functools.cached_property
