@@ -33,7 +33,8 @@ and GPy's BLAS gets 2 threads (GPy has nothing else to run in parallel). Printed
     python benchmarks/bench_gpdm.py [--repeats 3] [--seeds 12] [--threads 1 [2]] [--no-gesture]
                                     [--plot docs/gpdm_walk_latent.png]
 
-The objective's compiled part (``gp.contract``, numba) is loaded before anything is timed.
+The objective's compiled parts (``gp.contract``, ``gp.calls``, numba) are loaded before anything
+is timed.
 GPy is imported here only (``pip install -e .[bench]``).
 """
 
@@ -292,7 +293,8 @@ def main() -> None:
 
     print(versions())
     print(f"{os.cpu_count()} cores; load average (1 / 5 / 15 min) {load()}")
-    import gpdmgraph.gp.contract  # noqa: F401  (numba: compiled or loaded now, not while timed)
+    import gpdmgraph.gp.calls  # noqa: F401  (numba: compiled or loaded now, not while timed)
+    import gpdmgraph.gp.contract  # noqa: F401
 
     spec, seqs = walking_poses(("07_01", "07_02"))
     Y = np.vstack(seqs)
