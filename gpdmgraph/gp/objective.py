@@ -62,7 +62,7 @@ def gaussian_term(
     # 2 G = dim K^-1 - A A^T for G = dL/dK = dim/2 K^-1 - 1/2 A A^T.
     linalg.inverse_factor_times_inplace(F, A)
     logdet = -2.0 * np.sum(np.log(np.diagonal(F)))
-    quad = float(np.vdot(A, A))
+    quad = float(np.vdot(A.T, A.T))  # A.T is C-contiguous: vdot(A, A) would copy A first
     linalg.inverse_and_update_inplace(F, A, -1.0, float(dim))
     value = 0.5 * dim * logdet + 0.5 * quad + 0.5 * n * dim * LOG_2PI
     # In the triangle form H the off-diagonal entries of G double: 2 G is that, but for the
@@ -107,7 +107,7 @@ def dynamics_term(
     K, parts = kernels.rbf_linear_white_parts(Xin, log_alpha, buffers)
     value, H, A = gaussian_term(K, Xout, buffers)
     dXin, dlog = kernels.rbf_linear_white_grad_triangle(Xin, log_alpha, H, parts)
-    dX[idx_out] += A
+    dX[idx_out] = A  # each frame is the output of one pair at most
     dX[idx_in] += dXin
     X1 = X[first]
     value += 0.5 * np.sum(X1 * X1) + 0.5 * X1.size * LOG_2PI
