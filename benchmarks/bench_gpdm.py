@@ -12,6 +12,8 @@ mapping and dynamics terms side by side (``n_threads=2``, each BLAS call still o
 and GPy's BLAS gets 2 threads (GPy has nothing else to run in parallel). Printed:
 
 * the library versions, and the load average before and after (other jobs share the cores);
+  every timed fit starts after an untimed ``gc.collect()``, so no fit pays for the garbage of
+  the one before it;
 * **same budget**, for each ``--threads`` setting: both given the same L-BFGS iteration budget
   (ours 3 rounds of ``max_iter``, the W weights solved between rounds; GPy one run), ours once
   with its default stall rule (a round ends when the objective stops falling) and once with it
@@ -41,6 +43,7 @@ GPy is imported here only (``pip install -e .[bench]``).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import platform
 import time
@@ -80,7 +83,12 @@ def reconstruction_mm(spec: FeatureSpec, model: GPDM) -> float:
 
 
 def timed(run: Callable[[], object]) -> tuple[object, float, float]:
-    """``run()``'s result, wall-clock seconds and CPU seconds of this process."""
+    """``run()``'s result, wall-clock seconds and CPU seconds of this process.
+
+    Python's garbage is collected first, untimed: a GPy model leaves tens of thousands of
+    objects behind, and the full collection they trigger (65-80 ms, measured) would otherwise
+    land in whichever fit runs next."""
+    gc.collect()
     wall, cpu = time.perf_counter(), time.process_time()
     out = run()
     return out, time.perf_counter() - wall, time.process_time() - cpu
