@@ -99,9 +99,9 @@ def test_inverse_from_cholesky_matches_numpy(n):
     np.testing.assert_allclose(linalg.symmetric_from_lower(lower), expected, atol=1e-9 * scale)
 
 
-@pytest.mark.parametrize("n", [1, 5, 64, 65, 130, 301])
+@pytest.mark.parametrize("n", [1, 5, 32, 33, 65, 130, 301])
 def test_inverse_factor_is_the_inverse_of_the_cholesky_factor(n):
-    """L^-1 by halves (potrf and trtri below LEAF, triangular products and rank updates
+    """L^-1 by halves (potrf and trtri below FACTOR_LEAF, triangular products and rank updates
     above) is numpy's inverse of numpy's Cholesky factor; the upper triangle is untouched."""
     rng = np.random.default_rng(n)
     X = rng.normal(size=(n, 3))
@@ -120,7 +120,7 @@ def test_inverse_factor_is_the_inverse_of_the_cholesky_factor(n):
 def test_cholesky_names_a_matrix_that_is_not_positive_definite(n):
     """Either way to a factor, a matrix that is not positive definite raises (here the
     identity with a pair of off-diagonal 2s at the end: eigenvalue -1, in the last leaf
-    block when n > 64)."""
+    block when n > 32)."""
     with pytest.raises(np.linalg.LinAlgError, match="not positive definite"):
         linalg.cholesky_inplace(np.array([[1.0, 2.0], [2.0, 1.0]]))
     K = np.eye(n, order="F")

@@ -110,8 +110,12 @@ class Buffers:
 
 
 LEAF = 64
-"""Blocks at most this big are left to LAPACK (``trtri``; ``potrf`` then ``trtri`` for the
-inverse factor): measured fastest at 32-128 for the one, 32-64 for the other."""
+"""Blocks at most this big are inverted by LAPACK's ``trtri`` in the blocked triangular
+inverse (measured fastest at 32-128)."""
+FACTOR_LEAF = 32
+"""Blocks at most this big are left to LAPACK's ``potrf`` then ``trtri`` in the inverse
+factor: with its calls made from compiled code (``gp.calls``), 16-32 are fastest (N = 323:
+0.555 ms, against 0.59 at 48-64 and 0.66 at 96)."""
 
 
 def _check_square(F: np.ndarray) -> None:
@@ -244,7 +248,7 @@ def _plan_inverse_factor(address: int, n: int, lda: int, plan: _Plan) -> None:
     S - B B^T by recursion, and last the lower-left block of L^-1, -C^-1 B A^-1. Every product
     is a triangular product or a rank update (no triangular solve: OpenBLAS's trsm runs at less
     than half their speed here); LAPACK's potrf and trtri do the leaves."""
-    if n <= LEAF:
+    if n <= FACTOR_LEAF:
         n_, lda_, info = plan.ints(n, lda, failure=_NOT_POSITIVE)
         plan.calls.append((_dpotrf, (_L, n_, address, lda_, info)))
         n_, lda_, info = plan.ints(n, lda, failure=_SINGULAR)
