@@ -142,10 +142,11 @@ def test_kernel_gradients_take_any_square_G(grad, log_theta):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize(("n", "d"), [(2, 1), (65, 2), (130, 4)])
+@pytest.mark.parametrize(("n", "d"), [(2, 1), (65, 2), (97, 3), (130, 4)])
 def test_compiled_contractions_match_dense_numpy(n, d):
     """The one-pass triangle contraction (gp.contract) against the dense chain rule, for
-    latent dimensions other than the finite-difference tests' 3 and for larger N."""
+    the fused d = 3 pass and the general one, and for larger N than the finite-difference
+    tests'."""
     rng = np.random.default_rng(n)
     X = rng.normal(size=(n, d))
     G = rng.normal(size=(n, n))
@@ -160,7 +161,7 @@ def test_compiled_contractions_match_dense_numpy(n, d):
     np.testing.assert_allclose(got_dlog, dlog, rtol=1e-10, atol=1e-10)
 
 
-@pytest.mark.parametrize("n", [1, 2, 65, 130])
+@pytest.mark.parametrize(("n", "d"), [(1, 3), (2, 3), (65, 3), (130, 3), (65, 2), (40, 5)])
 @pytest.mark.parametrize(
     ("parts", "dense", "log_theta", "gamma_scale"),
     [(kernels.rbf_white_parts, kernels.rbf_white, np.array([0.4, 3.0]),
@@ -168,13 +169,14 @@ def test_compiled_contractions_match_dense_numpy(n, d):
      (kernels.rbf_linear_white_parts, kernels.rbf_linear_white,
       np.array([0.2, -0.3, -1.5, 4.0]), lambda t: (np.exp(t[1]), np.exp(t[0])))],
 )
-def test_compiled_triangle_is_the_dense_covariance(n, parts, dense, log_theta, gamma_scale):
-    """The fit's covariance triangle and packed exponential (gp.contract) against the numpy
-    training covariance, the points spread far enough for exponents to reach the floor
+def test_compiled_triangle_is_the_dense_covariance(n, d, parts, dense, log_theta, gamma_scale):
+    """The fit's covariance triangle and packed exponential (gp.contract; its fused d = 3
+    pass and the general one) against the numpy training covariance, the points spread far
+    enough for exponents to reach the floor
     (exp(-700) = 1e-304 where the true value is smaller). Exponents of -600 carry absolute
     rounding errors of about 1e-13, hence the relative tolerance."""
     rng = np.random.default_rng(n)
-    X = rng.normal(size=(n, 3)) * 20.0
+    X = rng.normal(size=(n, d)) * 20.0
     K, got = parts(X, log_theta, linalg.Buffers())
     upper = np.triu_indices(n)  # row by row: the packed order
     np.testing.assert_allclose(K[upper], dense(X, log_theta)[upper], rtol=1e-11, atol=1e-300)

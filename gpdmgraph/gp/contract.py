@@ -49,7 +49,9 @@ def packed_exponent(XT, x2, gamma, log_scale, floor, P):
     ``XT`` (d, N) the points as columns, ``x2`` (N,) their squared norms: the distance is
     ``x2_i + x2_j - 2 x_i.x_j``. The diagonal is exactly ``log_scale`` (rounding could leave it
     a hair above). ``floor`` keeps ``exp`` out of the subnormal range, where it runs 15-100x
-    slower (exp(-700) = 1e-304 is zero for every use).
+    slower (exp(-700) = 1e-304 is zero for every use). For d = 3 (the latent dimension
+    throughout) each row is one fused pass (16.7 against 34.7 us at N = 323); other d take
+    one pass per dimension.
     """
     d, n = XT.shape
     half = 0.5 * gamma
@@ -59,32 +61,47 @@ def packed_exponent(XT, x2, gamma, log_scale, floor, P):
         row = P[start:start + count]
         x2_right = x2[i:]
         base = log_scale - half * x2[i]
-        for j in range(count):
-            row[j] = base - half * x2_right[j]
-        for k in range(d):
-            g = gamma * XT[k, i]
-            x_right = XT[k, i:]
+        if d == 3:
+            g0, g1, g2 = gamma * XT[0, i], gamma * XT[1, i], gamma * XT[2, i]
+            x0, x1, x2_ = XT[0, i:], XT[1, i:], XT[2, i:]
             for j in range(count):
-                row[j] += g * x_right[j]
+                row[j] = max(base - half * x2_right[j] + g0 * x0[j] + g1 * x1[j]
+                             + g2 * x2_[j], floor)
+        else:
+            for j in range(count):
+                row[j] = base - half * x2_right[j]
+            for k in range(d):
+                g = gamma * XT[k, i]
+                x_right = XT[k, i:]
+                for j in range(count):
+                    row[j] += g * x_right[j]
+            for j in range(count):
+                row[j] = max(row[j], floor)
         row[0] = log_scale
-        for j in range(count):
-            row[j] = max(row[j], floor)
         start += count
 
 
 @numba.njit(FILL_SIGNATURE, cache=True, nogil=True, fastmath=True)
 def fill_upper(E, XT, linear, noise, K):
     """K's upper triangle (C order) <- packed ``E`` + ``linear`` x_i.x_j, ``noise`` added to
-    the diagonal; below the diagonal K is not written."""
+    the diagonal; below the diagonal K is not written (d = 3 in one fused pass per row)."""
     d, n = XT.shape
     start = 0
     for i in range(n):
         count = n - i
         row = K[i, i:]
         e_row = E[start:start + count]
-        for j in range(count):
-            row[j] = e_row[j]
-        if linear != 0.0:
+        if linear == 0.0:
+            for j in range(count):
+                row[j] = e_row[j]
+        elif d == 3:
+            w0, w1, w2 = linear * XT[0, i], linear * XT[1, i], linear * XT[2, i]
+            x0, x1, x2 = XT[0, i:], XT[1, i:], XT[2, i:]
+            for j in range(count):
+                row[j] = e_row[j] + w0 * x0[j] + w1 * x1[j] + w2 * x2[j]
+        else:
+            for j in range(count):
+                row[j] = e_row[j]
             for k in range(d):
                 w = linear * XT[k, i]
                 x_right = XT[k, i:]
@@ -132,6 +149,37 @@ def triangle_gradients(H, E, XT, x2, gamma, linear, dXT):
         x2_right = x2[start:]
         row_m = 0.0
         row_mx2 = 0.0
+        if d == 3:
+            # The same sums in one pass over the row (d = 3, the latent dimension throughout:
+            # 3 passes fewer over H, E and m).
+            xi0, xi1, xi2 = XT[0, i], XT[1, i], XT[2, i]
+            x0, x1, x2_ = XT[0, start:], XT[1, start:], XT[2, start:]
+            d0, d1, d2 = dXT[0, start:], dXT[1, start:], dXT[2, start:]
+            g0, g1, g2 = gamma * xi0, gamma * xi1, gamma * xi2
+            l0, l1, l2 = linear * xi0, linear * xi1, linear * xi2
+            mx0 = mx1 = mx2 = hx0 = hx1 = hx2 = 0.0
+            for j in range(count):
+                h = h_right[j]
+                m = h * e_right[j]
+                row_m += m
+                row_mx2 += m * x2_right[j]
+                a0, a1, a2 = x0[j], x1[j], x2_[j]
+                mx0 += m * a0
+                mx1 += m * a1
+                mx2 += m * a2
+                hx0 += h * a0
+                hx1 += h * a1
+                hx2 += h * a2
+                d0[j] += m * (g0 - gamma * a0) + h * l0
+                d1[j] += m * (g1 - gamma * a1) + h * l1
+                d2[j] += m * (g2 - gamma * a2) + h * l2
+            dXT[0, i] += gamma * (mx0 - row_m * xi0) + linear * (hx0 + 2.0 * h_ii * xi0)
+            dXT[1, i] += gamma * (mx1 - row_m * xi1) + linear * (hx1 + 2.0 * h_ii * xi1)
+            dXT[2, i] += gamma * (mx2 - row_m * xi2) + linear * (hx2 + 2.0 * h_ii * xi2)
+            sum_m += row_m
+            sum_mr += row_m * x2[i] + row_mx2 - 2.0 * (xi0 * mx0 + xi1 * mx1 + xi2 * mx2)
+            sum_hxx += xi0 * hx0 + xi1 * hx1 + xi2 * hx2
+            continue
         for j in range(count):
             m = h_right[j] * e_right[j]
             m_right[j] = m
