@@ -20,7 +20,10 @@ issue #12 rewrite (``benchmarks/transitions_before.json``, measured with this sc
   over 150 noise-free frames from every training frame (target under 1 %), and the share of
   particles that are that slow at the last of those frames (frozen particles pile up there);
 * the seed weights of Eqs. 11-14 for the first test pose (CMU 07_05 frame 1);
-* milliseconds of one inter-transition at 1000 particles (issue #15's budget: 2 ms).
+* milliseconds of one inter-transition at 1000 particles (issue #15's budget: 2 ms);
+* the jump's rows again with the landing refinement on (``*_refined``: 3 Gauss-Newton steps,
+  ``TransitionSettings.landing_refine_steps``, off by default; ``benchmarks/jump_bounds.py``
+  says how far any landing could go).
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ from gpdmgraph.motion.features import FeatureSpec
 
 BEFORE = Path(__file__).with_name("transitions_before.json")
 COPIES = 2000
+REFINE_STEPS = 3
+"""Gauss-Newton steps of the landing refinement for the ``*_refined`` rows."""
 HEIGHT = -6  # root height (mm) in the pose vector
 PITCH, ROLL = -5, -4
 
@@ -148,6 +153,13 @@ def freezing(graph, rng: np.random.Generator, frames: int = 150, jumps: bool = T
             f"slow_share_last_frame{tag}": round(float((v < 0.2).mean()), 4)}
 
 
+def replace_noise(graph, settings) -> object:
+    """The graph with the noise of ``settings`` back (for timing as tracking runs it)."""
+    graph.settings = replace(graph.settings, landing_noise=settings.landing_noise,
+                             dynamics_noise=settings.dynamics_noise)
+    return graph
+
+
 def seeding(graph) -> dict:
     motion = datasets.load("07_05", fps=60)
     pose = graph.spec.encode(motion)[0]
@@ -187,11 +199,18 @@ def main() -> None:
     learn_s = time.perf_counter() - start
     rng = np.random.default_rng(0)
     ms = inter_ms(graph, rng)
+    noisy = graph.settings
     graph = quiet(graph)
     now = {"spaces": graph.n_spaces, "candidates": len(graph.candidates),
            **follow(graph, rng), **freezing(graph, rng),
            **freezing(graph, rng, jumps=False), **seeding(graph),
            "inter_transition_ms_1000": ms}
+    # The same with the landing refinement on (an option, off by default).
+    graph.settings = replace(graph.settings, landing_refine_steps=REFINE_STEPS)
+    refined = follow(graph, rng)
+    for key in ("one_step_eq8_after_jump", "jump_over_stay", "pelvis_height_change_mm_mean"):
+        now[f"{key}_refined"] = refined[key]
+    now["inter_transition_ms_1000_refined"] = inter_ms(replace_noise(graph, noisy), rng)
     if args.json:
         print(json.dumps(now))
         return
@@ -201,7 +220,9 @@ def main() -> None:
     print(f"{'measure':40s} {'before':>12s} {'now':>12s}  target")
     targets = {"jump_over_stay": "<= 2", "pelvis_height_change_mm_mean": "< 3 mm",
                "slow_step_share": "< 0.01", "slow_share_last_frame": "< 0.01",
-               "inter_transition_ms_1000": "<= 2 ms"}
+               "inter_transition_ms_1000": "<= 2 ms", "jump_over_stay_refined": "<= 2",
+               "pelvis_height_change_mm_mean_refined": "< 3 mm",
+               "inter_transition_ms_1000_refined": "<= 2 ms"}
     for key, value in now.items():
         print(f"{key:40s} {str(before.get(key, '-')):>12s} {str(value):>12s}  "
               f"{targets.get(key, '')}")
