@@ -1,6 +1,6 @@
 """How good can a jump's landing be? Lower bounds and a breakdown of the one-step jump error.
 
-Run: ``python benchmarks/jump_bounds.py`` (about half a minute: it learns the walking graph of
+Run: ``python benchmarks/jump_bounds.py`` (30-45 s: it learns the walking graph of
 ``benchmarks/transitions.py``, CMU 07_01 + 07_02 at 60 Hz, seed 0; ``--model FILE`` reuses a
 saved one). At every frame where ``benchmarks/transitions.py`` measures a jump (a particle on a
 training frame g, inside its space, with a candidate exit open), every exit the graph can take
