@@ -27,7 +27,7 @@ and GPy's BLAS gets 2 threads (GPy has nothing else to run in parallel). Printed
   first latent point against the training poses (``SingleGPDM.reconstruction_error_mm``), also
   for 07_01 alone (the README's latent-space picture), with its spread over ``--seeds`` fits
   on the same poses plus 1e-6 standard deviations of seeded noise;
-* one objective-plus-gradient evaluation at N = 60 / 120 / 240 / 323 / 480 (min of 100, one
+* one objective-plus-gradient evaluation at N = 60 / 120 / 240 / 323 / 480 (min of 300, one
   thread), and at N = 323 the same with the two terms side by side;
 * the gesture v2 protocol's single GPDM (CMU 135_06 frames 1-720 at 60 Hz, the default fit of
   ``gpdmgraph train 135_06 --frames 1:720 --fps 60 --method gpdm``), unless ``--no-gesture``.
@@ -203,7 +203,7 @@ def own_convergence(spec, seqs, Ys) -> None:
 
 
 def evaluation_ms(
-    seqs: list[np.ndarray], repeats: int = 100, executor: ThreadPoolExecutor | None = None
+    seqs: list[np.ndarray], repeats: int = 300, executor: ThreadPoolExecutor | None = None
 ) -> tuple[float, float]:
     """Min wall-clock and CPU milliseconds of one objective value with every gradient, at the
     fit's initial point, with the fit's reused work arrays and one BLAS thread (with an
@@ -318,7 +318,7 @@ def main() -> None:
     spread_07_01(args.max_iter, args.seeds)
     own_convergence(spec, seqs, Ys)
 
-    print("\nobjective + gradients, one evaluation (min of 100, one BLAS thread)")
+    print("\nobjective + gradients, one evaluation (min of 300, one BLAS thread)")
     _, more = walking_poses(("07_01", "07_02", "07_05"))
     pool = np.vstack(more)
     for n in (60, 120, 240, 323, 480):
