@@ -119,3 +119,82 @@ def test_level_floor_keeps_what_measures_no_floor():
     jog = datasets.load("jog_014", 60.0, level=False)
     assert floor_plane(floor_contacts(jog))[1] < MIN_EXPLAINED
     assert level_floor(jog) is jog
+
+
+AWAY = (81, 127)
+"""The jogging test's frames (60 Hz, 1-based) in which the runner runs away from the camera at
+about 2 m/s: the direction a single camera sees worst."""
+
+
+@pytest.fixture(scope="module")
+def running_away(tmp_path_factory):
+    """(spec, true poses, observations, camera, truth) of the jogging test's run away."""
+    from gpdmgraph import datasets
+    from gpdmgraph.motion.features import FeatureSpec
+    from gpdmgraph.track.capture import render_motion
+    from gpdmgraph.vision.bundle import CaptureBundle
+
+    motion = datasets.protocol("jogging").test_motion().select(*AWAY)
+    spec = FeatureSpec.fit([motion])
+    path = render_motion(motion, tmp_path_factory.mktemp("away") / "bundle", seed=3, spec=spec)
+    with CaptureBundle.open(path) as bundle:
+        observations = [bundle.observation(i) for i in range(bundle.n_frames)]
+        return spec, spec.encode(motion), observations, bundle.camera, bundle.truth
+
+
+def test_the_speed_scales_step_back_towards_one_by_their_reversion(running_away):
+    """One intra-transition multiplies each log speed scale by ``1 - speed_reversion`` before
+    the random step; 0 is the plain random walk of the runs before it, to the bit."""
+    from gpdmgraph.track.stages import STAGES
+
+    spec, poses, observations, camera, truth = running_away
+    for reversion in (0.0, 0.01, 0.5):
+        settings = FilterSettings(particles=50, speed_noise=0.0, speed_reversion=reversion)
+        with ParticleFilter(TruthReplay(spec, poses), observations, camera,
+                            settings=settings, rng=np.random.default_rng(0),
+                            truth_markers=truth.markers, truth_poses=poses) as pf:
+            pf.init()
+            for _ in range(STAGES.index("intra_transition")):
+                pf.step_stage()
+            before = np.log(pf.state.speed)
+            assert before.std() > 0.1                     # the initial spread, 0.2
+            pf.step_stage()
+            after = np.log(pf.state.speed)
+        np.testing.assert_allclose(after, (1.0 - reversion) * before, rtol=1e-12, atol=0)
+    with pytest.raises(ValueError, match="speed_reversion"):
+        ParticleFilter(TruthReplay(spec, poses), observations, camera,
+                       settings=FilterSettings(speed_reversion=1.5))
+
+
+def _lag(running_away, reversion: float, seed: int) -> tuple[float, float]:
+    """The particles' mean speed scale at the end and the pelvis's mean error along the line
+    of sight over the last 20 frames (mm, + = too far), the true poses replayed with every
+    particle's speed scale started at 0.75."""
+    spec, poses, observations, camera, truth = running_away
+    settings = FilterSettings(particles=300, init_speed_spread=0.0, speed_reversion=reversion)
+    with ParticleFilter(TruthReplay(spec, poses), observations, camera, settings=settings,
+                        rng=np.random.default_rng(seed), truth_markers=truth.markers,
+                        truth_poses=poses) as pf:
+        pf.init()
+        pf._state["log_speed"][:] = np.log(0.75)
+        run = pf.run()
+    estimate, true = run["estimate_markers"][-20:, 0], truth.markers[-20:, 0]
+    sight = true[:, [0, 2]] - camera.center[[0, 2]]
+    sight /= np.linalg.norm(sight, axis=1, keepdims=True)
+    return float(pf.state.speed.mean()), float(((estimate - true)[:, [0, 2]] * sight).sum(1).mean())
+
+
+def test_a_runner_running_away_is_not_left_behind_by_a_wandering_speed_scale(running_away):
+    """Running away from the camera, the likelihood hardly sees how fast the body goes: the true
+    poses replayed with speed scales of 0.75 (what Table 3's failed jogging runs had drifted to,
+    a plain random walk that resampling carries away) stay slow and fall behind. Returning
+    towards 1 (``speed_reversion`` 0.01), the scales recover and the lag shrinks (seeds 0-2,
+    47 frames: scales 0.77-0.82 -> 0.86-0.88, lag over the last 20 frames 18-26 -> 14-20 mm;
+    started at frame 61, 67 frames, the lag reaches 76-89 mm, 71-73 with the reversion)."""
+    plain = np.array([_lag(running_away, 0.0, seed) for seed in (0, 1, 2)])
+    back = np.array([_lag(running_away, 0.01, seed) for seed in (0, 1, 2)])
+    assert np.all(plain[:, 0] < 0.9), plain                         # the video does not say
+    assert np.all(back[:, 0] > plain[:, 0] + 0.02), (plain, back)
+    assert np.all(back[:, 0] < 1.0), back
+    assert back[:, 1].mean() > plain[:, 1].mean(), (plain, back)   # less far behind
+    assert plain[:, 1].mean() < -15.0, plain

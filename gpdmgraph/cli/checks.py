@@ -56,6 +56,7 @@ RULES: dict[str, Callable[[Any, str], Any]] = {
     "threshold": Number(0.0, 1e6, low_open=True),
     "speed_noise": Number(0.0, 1.0),
     "speed_spread": Number(0.0, 3.0),
+    "speed_reversion": Number(0.0, 1.0),
     "ground_noise": Number(0.0, 1000.0),
     "relocate_share": Number(0.0, 1.0),
 }

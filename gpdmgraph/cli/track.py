@@ -39,6 +39,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--speed-spread", type=float, default=defaults.init_speed_spread,
                         metavar="S", help="spread of the initial log speed scales "
                                           f"(default {defaults.init_speed_spread})")
+    parser.add_argument("--speed-reversion", type=float, default=defaults.speed_reversion,
+                        metavar="R", help="per-frame share by which each log speed scale "
+                                          "returns towards the model's speed: 0.01 when the "
+                                          "model was learnt from the person's own speed "
+                                          "keeps a runner seen from behind from falling "
+                                          "behind (default "
+                                          f"{defaults.speed_reversion}: a plain random walk)")
     parser.add_argument("--ground-noise", type=float, default=defaults.ground_noise_mm,
                         metavar="MM", help="per-frame diffusion of each particle's position on "
                                            f"the ground (default {defaults.ground_noise_mm} mm)")
@@ -73,6 +80,7 @@ def run(args: argparse.Namespace) -> dict:
             raise InputError(f"{flag} must be a number >= 0, got {value}")
     settings = FilterSettings(particles=args.particles, annealing_layers=args.annealing,
                               speed_noise=args.speed_noise, init_speed_spread=args.speed_spread,
+                              speed_reversion=args.speed_reversion,
                               ground_noise_mm=args.ground_noise,
                               relocate_share=args.relocate_share,
                               relocate_adaptive=not args.relocate_always,

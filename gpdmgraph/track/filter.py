@@ -11,7 +11,8 @@ paper's five steps:
 3. **inter_transition**: the model's jumps between spaces given the particles' poses;
 4. **intra_transition**: each space's latent dynamics; the root moves by the pose's decoded
    velocity terms (forward, sideways mm/s, heading rate rad/s), the ground step times the
-   particle's speed scale (a random walk in log space), plus Gaussian diffusion;
+   particle's speed scale (a random walk in log space, optionally returning towards 1), plus
+   Gaussian diffusion;
 5. **mapping**: decode the latent particles to pose particles and their 15 markers.
 
 The five steps can be run one at a time (``step_stage``, the app's step-through mode), a frame
@@ -96,6 +97,19 @@ class FilterSettings:
     monocular view the error would pile up in depth. 0 keeps every scale at its start."""
     init_speed_spread: float = 0.2
     """Standard deviation of the initial particles' log speed scales (around scale 1)."""
+    speed_reversion: float = 0.0
+    """Per-frame share by which each particle's log speed scale returns towards 0 (scale 1)
+    before its random step: an AR(1) walk whose scales forget old evidence in about
+    1 / ``speed_reversion`` frames and spread at most ``speed_noise / sqrt(2 speed_reversion)``
+    about 1 once the initial spread is forgotten. 0 (the default) is the plain random walk,
+    which resampling carries away where the likelihood hardly sees the speed: on jogging the
+    scales fell to 0.70-0.80 while the decoded speed was within 10 % of the truth's, leaving
+    the runner, running away from the camera, 150-320 mm behind in depth (every failed run of
+    Table 3). 0.01 fixes that (jogging, paired: graph -5.3 mm, one GPDM -4.5, no failed run)
+    but costs the switching GPDM 23 mm on gesture, whose decoded velocities are wrong and gain
+    from slowed scales, and one GPDM 2.4 mm across takes, whose walker is 30 % slower than
+    the model's: set it when the model was learnt from the person's own speed
+    (``benchmarks/jogging_diagnostics.py``; README, Table 3)."""
     calibrate_height: bool = True
     """Shift every decoded pose's root height so that at the first frame the model's lowest
     ankle is as high as the initial pose's: the model's floor level comes from its training
@@ -220,6 +234,8 @@ class ParticleFilter:
             raise ValueError("particles and annealing_layers must be at least 1")
         if not (0.0 <= settings.relocate_share <= 1.0 and settings.relocate_ground_mm >= 0.0):
             raise ValueError("relocate_share must lie in [0, 1] and relocate_ground_mm be >= 0")
+        if not 0.0 <= settings.speed_reversion <= 1.0:
+            raise ValueError("speed_reversion must lie in [0, 1]")
         self.model = model
         self.spec = model.spec
         self.observations = observations
@@ -545,7 +561,8 @@ class ParticleFilter:
         s, st = self.settings, self._state
         st["z"] = np.asarray(self.model.intra_transition(st["space"], st["z"], self.rng), float)
         n = len(st["heading"])
-        st["log_speed"] = st["log_speed"] + self.rng.normal(0.0, s.speed_noise, n)
+        st["log_speed"] = ((1.0 - s.speed_reversion) * st["log_speed"]
+                           + self.rng.normal(0.0, s.speed_noise, n))
         st["ground"], st["heading"] = move_roots(st["poses"], st["ground"], st["heading"],
                                                  self.spec.fps, np.exp(st["log_speed"]))
         st["ground"] = st["ground"] + self.rng.normal(0.0, s.ground_noise_mm, (n, 2))
