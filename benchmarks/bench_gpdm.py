@@ -82,13 +82,16 @@ def reconstruction_mm(spec: FeatureSpec, model: GPDM) -> float:
                                       spec.markers(Y, ground, heading))))
 
 
-def timed(run: Callable[[], object]) -> tuple[object, float, float]:
+def timed(run: Callable[[], object], collect: bool = True) -> tuple[object, float, float]:
     """``run()``'s result, wall-clock seconds and CPU seconds of this process.
 
     Python's garbage is collected first, untimed: a GPy model leaves tens of thousands of
     objects behind, and the full collection they trigger (65-80 ms, measured) would otherwise
-    land in whichever fit runs next."""
-    gc.collect()
+    land in whichever fit runs next. ``collect=False`` for short runs timed many times: a
+    collection walks every object and leaves the caches cold (one evaluation at N = 323 timed
+    right after one: 3.5 against 2.7 ms)."""
+    if collect:
+        gc.collect()
     wall, cpu = time.perf_counter(), time.process_time()
     out = run()
     return out, time.perf_counter() - wall, time.process_time() - cpu
@@ -214,11 +217,12 @@ def evaluation_ms(
     pairs = _dynamics_indices([len(s) for s in seqs])
     buffers = Buffers()
     walls, cpus = [], []
+    gc.collect()
     with threadpool_limits(limits=1, user_api="blas"):
         for _ in range(repeats + 1):
             _, wall, cpu = timed(lambda: objective.negative_log_posterior(
                 X, Ys, LOG_BETA_INIT, LOG_ALPHA_INIT, pairs, buffers=buffers,
-                executor=executor))
+                executor=executor), collect=False)
             walls.append(wall)
             cpus.append(cpu)
     return min(walls[1:]) * 1e3, min(cpus[1:]) * 1e3
