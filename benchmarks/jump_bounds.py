@@ -41,6 +41,7 @@ from scipy.optimize import least_squares
 from gpdmgraph import datasets
 from gpdmgraph.graph import learn_graph
 from gpdmgraph.graph.io import load_model
+from gpdmgraph.graph.refine import next_pose
 from gpdmgraph.motion.distance import joint_weights, paired_distance
 from gpdmgraph.motion.features import FeatureSpec
 
@@ -118,7 +119,7 @@ def measure(graph, rng: np.random.Generator, refine: bool) -> dict[str, float]:
         rows.setdefault(key, []).append(value)
 
     def one_step(k: int, z: np.ndarray) -> np.ndarray:
-        return graph.gpdms[k].pose_mean(graph.gpdms[k].predict_next(z)[0])
+        return next_pose(graph.gpdms[k], z)
 
     def ahead(k: int, z: np.ndarray, steps: int) -> np.ndarray:
         for _ in range(steps):
@@ -139,7 +140,7 @@ def measure(graph, rng: np.random.Generator, refine: bool) -> dict[str, float]:
         add("(b) best decodable point", best_point(graph, k2, truth[0], False))
         add("(b') best landing point", best_point(graph, k2, truth[0], True))
         add("(c) target's training pose", d_all[n])
-        dest, landed = cont.land(np.array([g]), np.array([n]), Z[g][None], 0.0, rng)
+        dest, landed = cont.land(np.array([g]), np.array([n]), Z[g][None])
         add("(c') target, GP step (graph now)", paired_distance(
             graph.spec, one_step(k2, landed), truth)[0])
         # The offset's share: particles displaced by 5 % of their space's spread.
@@ -147,7 +148,7 @@ def measure(graph, rng: np.random.Generator, refine: bool) -> dict[str, float]:
         truth16 = np.repeat(truth, 16, 0)
         stay_off = paired_distance(graph.spec, one_step(k, z_off), truth16).mean()
         add("staying, offset 5 % spread", stay_off)
-        _, landed_off = cont.land(np.full(16, g), np.full(16, n), z_off, 0.0, rng)
+        _, landed_off = cont.land(np.full(16, g), np.full(16, n), z_off)
         add("(c') with offset 5 % spread", paired_distance(
             graph.spec, one_step(k2, landed_off), truth16).mean())
         ok = later[g] >= 0

@@ -224,18 +224,15 @@ class Continuation:
             out[m] = self._trees[k].query(z[m])[1] + self._starts[k]
         return out
 
-    def land(self, phase: np.ndarray, target: np.ndarray, z: np.ndarray, noise: float,
-             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def land(self, phase: np.ndarray, target: np.ndarray, z: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
         """Spaces and latent points of particles (phase g, latent z) jumping to targets n: the
         landing point of n plus the particle's offset ``z - Z[g]`` scaled by the ratio of the
-        spaces' spreads, plus Gaussian noise of std ``noise`` x the destination's spread."""
+        spaces' spreads (the landing noise is the caller's, ``LatentSpaces.jump``)."""
         src = self.timeline.space[phase]
         dest = self.timeline.space[target]
         scale = (self.spread[dest] / self.spread[src])[:, None]
-        landed = self.landing[target] + scale * (z - self.Z[phase])
-        if noise > 0:
-            landed = landed + noise * self.spread[dest][:, None] * rng.standard_normal(z.shape)
-        return dest, landed
+        return dest, self.landing[target] + scale * (z - self.Z[phase])
 
 
 def systematic_select(groups: np.ndarray, p: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -269,7 +269,7 @@ class LatentSpaces:
         and the target's match cost is under ``refine_max_cost`` (to each jumper's own
         predicted next pose), then the landing noise."""
         cont, s = self.continuation, self.settings
-        dest, landed = cont.land(phase, target, z, 0.0, rng)
+        dest, landed = cont.land(phase, target, z)
         fine = np.zeros(0, dtype=np.int64)
         if s.landing_refine_steps > 0:
             fine = np.flatnonzero(refined & (cont.cost[phase, target] < s.refine_max_cost))
