@@ -385,11 +385,12 @@ def variants(cells: Path, protocol: str, seeds: list[int], repeats: int,
 
     def summary(errs: list[np.ndarray]) -> str:
         m = np.array([e.mean() for e in errs])
+        start = np.mean([e[:30].mean() for e in errs])
         w = np.mean([e[60:70].mean() for e in errs])
         late = np.mean([e[80:].mean() for e in errs])
         failed = sum(e.max() > FAILURE_MM for e in errs)
-        return (f"{m.mean():5.1f} mm, frames 60-69 {w:5.1f}, 80- {late:5.1f}, failed "
-                f"{failed}/{len(errs)}")
+        return (f"{m.mean():5.1f} mm, frames 0-29 {start:5.1f}, 60-69 {w:5.1f}, 80- "
+                f"{late:5.1f}, failed {failed}/{len(errs)}")
 
     lines = [f"5. the graph changed one step at a time ({len(seeds)} cells x {repeats} filter "
              "seeds), paired with the graph as it is and with the one GPDM"]
