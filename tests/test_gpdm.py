@@ -281,3 +281,20 @@ def test_two_threads_give_the_same_fit_to_the_bit():
     assert one.objective_ == two.objective_ and one.n_iter_ == two.n_iter_
     with pytest.raises(FitError, match="n_threads must be 1 or 2"):
         GPDM(n_threads=3).fit(noisy)
+
+
+def test_the_seed_varies_a_cold_fit_and_repeats_it():
+    _, noisy = lds_data(T=60)
+    budget = {"max_iter": 20, "n_rounds": 1}
+    a, again, b = (GPDM(seed=s, **budget).fit(noisy) for s in (0, 0, 1))
+    np.testing.assert_array_equal(a.Z_, again.Z_)
+    assert not np.allclose(a.Z_, b.Z_, rtol=0, atol=1e-6)
+    plain = GPDM(start_jitter=0.0, **budget)
+    Ys = (noisy - noisy.mean(0)) / noisy.std(0)
+    np.testing.assert_array_equal(plain._cold_start(Ys, 3), _whitened_pca(Ys, 3))
+    jittered = GPDM(seed=3, **budget)._cold_start(Ys, 3) - _whitened_pca(Ys, 3)
+    assert 0.008 < jittered.std() < 0.012  # START_JITTER of unit-variance PCA scores
+    assert GPDM.from_arrays(b.to_arrays()).start_jitter == b.start_jitter == 0.01
+    for bad in (-0.1, float("nan"), float("inf"), "0.1"):
+        with pytest.raises(FitError, match="start_jitter"):
+            GPDM(start_jitter=bad).fit(noisy)

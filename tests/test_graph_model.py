@@ -26,8 +26,8 @@ from gpdmgraph.motion.features import FeatureSpec
 
 @pytest.fixture(scope="module")
 def data():
-    """The first 90 frames of 07_01 and 07_02 as captured, not levelled: their floor rises 19 mm
-    per metre, and that makes them segment into at least 3 spaces with links (levelled: 2)."""
+    """The first 90 frames of 07_01 and 07_02 as captured (not levelled: their floor rises 19 mm
+    per metre)."""
     walk, walk_b = (datasets.load(name, fps=60, level=False) for name in ("07_01", "07_02"))
     spec = FeatureSpec.fit([walk, walk_b])
     return spec, [spec.encode(walk)[:90], spec.encode(walk_b)[:90]]
@@ -36,7 +36,10 @@ def data():
 @pytest.fixture(scope="module")
 def graph(data) -> GPDMGraph:
     spec, seqs = data
-    return learn_graph(spec, seqs, SegmentSettings(max_iter=30))
+    # At the default threshold (0.05) whether 07_02's 90 frames split depends on the fit's start
+    # (worst frames 0.016-0.044 over seeds 0-3); at 0.01 they split after the first clip for
+    # every seed: 3 spaces, one link.
+    return learn_graph(spec, seqs, SegmentSettings(max_iter=30, threshold=0.01))
 
 
 @pytest.fixture(scope="module")

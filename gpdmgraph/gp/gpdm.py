@@ -31,6 +31,11 @@ LOG_ALPHA_INIT = np.array([0.0, 0.0, np.log(0.1), np.log(100.0)])
 LOG_ALPHA_BOUNDS = ((-8.0, 6.0), (-8.0, 8.0), (-12.0, 6.0), (-4.0, 14.0))
 """Initial values and L-BFGS-B bounds of the log-hyperparameters (see gp.kernels for order)."""
 
+START_JITTER = 0.01
+"""Default std of a cold start's seeded jitter, in units of the whitened PCA scores (the size
+of a warm start's jitter): enough that the seed varies the fit (fits differing by rounding
+alone already end in different optima), small against the PCA layout."""
+
 STALL_WINDOW = 10
 """A round stops when the objective fell by less than ``tol * |f|`` over this many iterations."""
 
@@ -80,7 +85,11 @@ class GPDM:
     * ``tol``: a round stops once the objective fell by less than ``tol * |objective|`` over
       the last ``STALL_WINDOW`` iterations (MAP GPDM objectives creep for long; this stops the
       creep, and a warm start, already near its optimum, stops early);
-    * ``seed``: seed of the generator used to jitter warm-started latent points;
+    * ``seed``: seed of the generator that jitters the starting latent points (a cold start's
+      PCA scores by ``start_jitter``, a warm start's new points), so that two seeds give two
+      fits of the same data;
+    * ``start_jitter``: std of the seeded noise added to a cold start's whitened PCA scores
+      (each of unit variance); 0 starts every fit of the same data at the same point;
     * ``n_threads``: 1, or 2 to evaluate the mapping and dynamics terms of the objective
       concurrently (each BLAS call stays single-threaded; the fit is the same to the bit). It
       only pays when a second core is free: leave it at 1 where fits already run one per core;
@@ -102,6 +111,7 @@ class GPDM:
         n_rounds: int = 3,
         tol: float = 1e-4,
         seed: int = 0,
+        start_jitter: float = START_JITTER,
         n_threads: int = 1,
         callback: ProgressCallback | None = None,
     ):
@@ -111,6 +121,7 @@ class GPDM:
         self.n_rounds = n_rounds
         self.tol = tol
         self.seed = seed
+        self.start_jitter = start_jitter
         self.n_threads = n_threads
         self.callback = callback
 
@@ -128,6 +139,8 @@ class GPDM:
         """
         if self.n_threads not in (1, 2):
             raise FitError(f"n_threads must be 1 or 2, got {self.n_threads!r}")
+        if not (isinstance(self.start_jitter, (int, float)) and 0 <= self.start_jitter < np.inf):
+            raise FitError(f"start_jitter must be a finite number >= 0, got {self.start_jitter!r}")
         executor = (ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpdm-dynamics")
                     if self.n_threads == 2 else None)
         try:
@@ -151,7 +164,7 @@ class GPDM:
         if warm_start is not None:
             X, log_beta, log_alpha, w = self._warm_init(warm_start, seqs, Ys, scale)
         else:
-            X = _whitened_pca(Ys, d)
+            X = self._cold_start(Ys, d)
             log_beta, log_alpha = LOG_BETA_INIT.copy(), LOG_ALPHA_INIT.copy()
             w = objective.closed_form_weights(X, Ys, log_beta, buffers.child("mapping"))
         lam = Ys.shape[1] / d if self.balanced else 1.0
@@ -246,6 +259,13 @@ class GPDM:
         if not np.any(varying):
             raise FitError("all training poses are the same (constant poses)")
         return mean, np.where(varying, std, 1.0)
+
+    def _cold_start(self, Ys: np.ndarray, d: int) -> np.ndarray:
+        """Whitened PCA scores plus the seeded jitter (``start_jitter``, ``seed``)."""
+        X = _whitened_pca(Ys, d)
+        if self.start_jitter > 0:
+            X += self.start_jitter * np.random.default_rng(self.seed).standard_normal(X.shape)
+        return X
 
     def _warm_init(self, prev: GPDM, seqs: list, Ys: np.ndarray, scale: np.ndarray):
         """Latent points and hyperparameters from a previous fit.
@@ -379,6 +399,7 @@ class GPDM:
             "format": FORMAT, "version": FORMAT_VERSION, "latent_dim": int(self.latent_dim),
             "balanced": bool(self.balanced), "max_iter": int(self.max_iter),
             "n_rounds": int(self.n_rounds), "tol": float(self.tol), "seed": int(self.seed),
+            "start_jitter": float(self.start_jitter),
             "objective": float(self.objective_), "n_iter": int(self.n_iter_),
             "fit_seconds": float(self.fit_seconds_),
         }
@@ -408,7 +429,8 @@ class GPDM:
                       low=1, high=1000, error=ModelFileError)
             model = cls(latent_dim=int(header["latent_dim"]), balanced=bool(header["balanced"]),
                         max_iter=int(header["max_iter"]), n_rounds=int(header["n_rounds"]),
-                        tol=float(header["tol"]), seed=int(header["seed"]))
+                        tol=float(header["tol"]), seed=int(header["seed"]),
+                        start_jitter=float(header.get("start_jitter", 0.0)))
             model.objective_ = float(header["objective"])
             model.n_iter_ = int(header["n_iter"])
             model.fit_seconds_ = float(header["fit_seconds"])

@@ -57,11 +57,13 @@ def learn_single(
     sequences: Sequence[np.ndarray],
     gpdm: GPDM | None = None,
     settings: TransitionSettings = TransitionSettings(),
+    seed: int = 0,
 ) -> SingleGPDM:
-    """One GPDM on all training sequences (default: 100 iterations x 3 rounds, d = 3)."""
+    """One GPDM on all training sequences (default: 100 iterations x 3 rounds, d = 3, its start
+    jittered with ``seed``)."""
     start = time.perf_counter()
     sequences = [np.asarray(X, dtype=float) for X in sequences]
-    model = (gpdm or GPDM(latent_dim=3, max_iter=100, n_rounds=3)).fit(sequences)
+    model = (gpdm or GPDM(latent_dim=3, max_iter=100, n_rounds=3, seed=seed)).fit(sequences)
     segments = [Segment(i, 0, len(X) - 1) for i, X in enumerate(sequences)]
     single = SingleGPDM(spec, [model], segments, np.zeros(len(segments)), settings)
     single.learn_seconds_ = time.perf_counter() - start
@@ -80,8 +82,8 @@ def learn_model(
     callback: Callable[[int, int], None] | None = None,
 ) -> Model:
     """Fit the pose-vector layout to training motions (each its own sequence) and learn a
-    model of them with the default settings; ``callback(done, total)`` follows a graph's
-    segmentation."""
+    model of them with the default settings (``segment_settings.seed`` seeds the fits' starts,
+    the one GPDM's too); ``callback(done, total)`` follows a graph's segmentation."""
     if method not in METHODS:
         raise InputError(f"unknown training method {method!r}; expected graph or gpdm")
     if not motions:
@@ -89,5 +91,5 @@ def learn_model(
     spec = FeatureSpec.fit(list(motions))
     sequences = [spec.encode(m) for m in motions]
     if method == "gpdm":
-        return learn_single(spec, sequences)
+        return learn_single(spec, sequences, seed=(segment_settings or SegmentSettings()).seed)
     return learn_graph(spec, sequences, segment_settings, callback=callback)

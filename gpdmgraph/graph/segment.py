@@ -63,7 +63,8 @@ class SegmentSettings:
     """Rounds of (L-BFGS, closed-form W) per segment fit."""
 
     seed: int = 0
-    """Seed of the GPDMs' warm-start jitter."""
+    """Seed of the GPDMs' start jitter (cold and warm starts; ``GPDM.seed``); ``learn_model``
+    seeds the one GPDM with it too."""
 
 
 @dataclass(frozen=True)
