@@ -98,8 +98,9 @@ def timed(run: Callable[[], object], collect: bool = True) -> tuple[object, floa
 
 
 def fit_ours(seqs: list[np.ndarray], max_iter: int, tol: float, threads: int = 1) -> GPDM:
+    """Our GPDM from the plain whitened PCA start (no start jitter), the start GPy gets."""
     return GPDM(latent_dim=3, max_iter=max_iter, n_rounds=BUDGET_ROUNDS, tol=tol, seed=0,
-                n_threads=threads).fit(seqs)
+                start_jitter=0.0, n_threads=threads).fit(seqs)
 
 
 def fit_gpy(Ys: np.ndarray, options: dict, threads: int = 1, lean: bool = False) -> dict:
