@@ -17,12 +17,13 @@ from gpdmgraph.motion.features import FeatureSpec
 
 @pytest.fixture(scope="module")
 def graph() -> GPDMGraph:
-    """The first 90 frames of 07_01 and 07_02 as captured (3 or more spaces, see
-    tests/test_graph_model.py), landing and dynamics noise off."""
+    """The first 90 frames of 07_01 and 07_02 as captured, segmented at threshold 0.01 (3
+    spaces and a link for every seed, see tests/test_graph_model.py), landing and dynamics
+    noise off."""
     walk, walk_b = (datasets.load(name, fps=60, level=False) for name in ("07_01", "07_02"))
     spec = FeatureSpec.fit([walk, walk_b])
     g = learn_graph(spec, [spec.encode(walk)[:90], spec.encode(walk_b)[:90]],
-                    SegmentSettings(max_iter=30))
+                    SegmentSettings(max_iter=30, threshold=0.01))
     return GPDMGraph(g.spec, g.gpdms, g.segments, g.candidates,
                      replace(g.settings, landing_noise=0.0, dynamics_noise=0.0))
 
