@@ -246,7 +246,7 @@ def plot_latent(path: str) -> None:
     import matplotlib.pyplot as plt
 
     _, (X,) = walking_poses(("07_01",))
-    model = GPDM(seed=0).fit(X)
+    model = GPDM(seed=0, start_jitter=0.0).fit(X)  # the plain PCA start, as the spread's first fit
     Z, P = model.Z_, model.mean_prediction(model.Z_[0], len(model.Z_))
     fig = plt.figure(figsize=(11, 4.8))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
