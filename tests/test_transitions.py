@@ -157,3 +157,31 @@ def test_the_jump_floor_sends_that_share_anywhere_and_zero_keeps_the_graph(graph
         assert np.mean(s2 != space) == pytest.approx(share, abs=0.03)
         assert counts.sum() == int((s2 != space).sum())
     assert len(np.unique(s2[s2 != space])) == graph.n_spaces
+
+
+def test_the_threshold_from_the_models_own_match_costs(graph):
+    """jump_threshold_median m sets the threshold to m times the model's median best match to
+    another space and tau in the fixed numbers' ratio: at the m that gives 0.1 the exits are
+    the fixed ones; a larger m opens exits from more frames."""
+    from gpdmgraph.graph.gpdm_graph import median_best_match
+
+    median = median_best_match(graph)
+    assert 0.05 < median < 0.08      # 0.065: two walks as captured, other cycles alike
+    assert graph.jump_limits == (0.1, 0.03)
+    c = graph.continuation
+    inside = np.flatnonzero(c.end_target < 0)
+    space, z = c.timeline.space[inside], c.Z[inside]
+    fixed = graph.exit_probabilities(space, z)
+
+    def scaled(m: float) -> GPDMGraph:
+        return GPDMGraph(graph.spec, graph.gpdms, graph.segments, graph.candidates,
+                         replace(graph.settings, jump_threshold_median=m))
+
+    same = scaled(0.1 / median)
+    assert same.jump_limits == pytest.approx((0.1, 0.03))
+    np.testing.assert_allclose(same.exit_probabilities(space, z), fixed, rtol=1e-12)
+    wide = scaled(3.0 * 0.1 / median)
+    assert wide.jump_limits == pytest.approx((0.3, 0.09))
+    open_fixed = np.mean(fixed.max(axis=1) > 0)
+    open_wide = np.mean(wide.exit_probabilities(space, z).max(axis=1) > 0)
+    assert open_wide > open_fixed + 0.1

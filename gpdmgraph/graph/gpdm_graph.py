@@ -78,13 +78,29 @@ class GPDMGraph(LatentSpaces):
             cost[cont.timeline.space == k, i] = np.inf
         return target, cost
 
+    @functools.cached_property
+    def jump_limits(self) -> tuple[float, float]:
+        """The exits' threshold and Eq. 7's tau: the settings' fixed numbers, or with
+        ``jump_threshold_median`` that many times this model's median best match to another
+        space (over in-space frames) and tau in the fixed numbers' ratio to it."""
+        s = self.settings
+        if s.jump_threshold_median <= 0.0:
+            return s.jump_threshold, s.jump_scale
+        threshold = s.jump_threshold_median * median_best_match(self)
+        return threshold, threshold * s.jump_scale / s.jump_threshold
+
+    def _exit_p(self, cost: np.ndarray) -> np.ndarray:
+        """Eq. 7 on exit costs: rate * exp(-cost / tau) below the threshold, else 0."""
+        threshold, scale = self.jump_limits
+        rate = self.settings.jump_rate
+        return np.where(cost < threshold, rate * np.exp(-cost / scale), 0.0)
+
     def exit_probabilities(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
         """(P, I) probability of each candidate's exit for particles at latent z in ``space``
         (0 at a space's last frame, where the particle goes on through its link instead)."""
-        s, cont = self.settings, self.continuation
+        cont = self.continuation
         g = cont.phase(np.asarray(space, dtype=np.int64), np.atleast_2d(z))
-        cost = self._exits[1][g]
-        p = np.where(cost < s.jump_threshold, s.jump_rate * np.exp(-cost / s.jump_scale), 0.0)
+        p = self._exit_p(self._exits[1][g])
         p[cont.end_target[g] >= 0] = 0.0
         return p
 
@@ -111,8 +127,7 @@ class GPDMGraph(LatentSpaces):
         end = cont.end_target[g]
         at_end = end >= 0
         targets, costs = self._exits
-        cost = costs[g]
-        p = np.where(cost < s.jump_threshold, s.jump_rate * np.exp(-cost / s.jump_scale), 0.0)
+        p = self._exit_p(costs[g])
         p[at_end] = 0.0
         p_candidates = p.max(axis=1, initial=0.0)
         open_ = cont.open_spaces(g, space)
@@ -141,6 +156,18 @@ class GPDMGraph(LatentSpaces):
         new_space[leave], new_z[leave] = dest, landed
         np.add.at(counts, (space[leave], dest), 1)
         return new_space, new_z, counts
+
+
+def median_best_match(model: LatentSpaces) -> float:
+    """The median, over a model's in-space frames (not a space's last), of each frame's best
+    match cost to a target in another space: how alike its spaces' motions are (walking about
+    0.03, jogging 0.07, the gesture kata 0.2)."""
+    cont = model.continuation
+    other = cont.best_in_space_cost.copy()
+    other[np.arange(len(other)), cont.timeline.space] = np.inf
+    best = other[cont.end_target < 0].min(axis=1, initial=np.inf)
+    best = best[np.isfinite(best)]
+    return float(np.median(best)) if len(best) else 0.0
 
 
 def segment_links(segments: Sequence[Segment]) -> np.ndarray:

@@ -41,6 +41,13 @@ class TransitionSettings:
     jump_scale: float = 0.03
     """tau of Eq. 7: the jump probability at match cost d is rate * exp(-d / tau)."""
 
+    jump_threshold_median: float = 0.0
+    """When above 0, the threshold is set per model from its own match costs: this many times
+    the median, over its in-space frames, of each frame's best match to another space, and
+    ``jump_scale`` in the same ratio to it as the two fixed numbers (so 3.5 gives walking about
+    the fixed 0.1 and 0.03, and a kata, whose frames match other spaces 7 times worse,
+    a comparable share of frames with an exit). 0: the fixed ``jump_threshold``."""
+
     jump_rate: float = 0.3
     """Jump probability to a candidate that matches the particle's frame exactly."""
 
