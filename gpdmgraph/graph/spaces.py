@@ -46,7 +46,11 @@ class TransitionSettings:
     the median, over its in-space frames, of each frame's best match to another space, and
     ``jump_scale`` in the same ratio to it as the two fixed numbers (so 3.5 gives walking about
     the fixed 0.1 and 0.03, and a kata, whose frames match other spaces 7 times worse,
-    a comparable share of frames with an exit). 0: the fixed ``jump_threshold``."""
+    a comparable share of frames with an exit). 0: the fixed ``jump_threshold``. Paired on the
+    fixture of 2026-12-21 (``benchmarks/retrack.py --set jump_threshold_median=3.5``, 3.5 -
+    fixed): walking +0.9 mm [-0.5, +2.5], jogging +1.1 [-3.8, +6.4] (10 cells x 2 filter seeds),
+    gesture -12.4 [-47.1, +24.5] (4 cells x 5), against the switching GPDM's lead of 48.8 there:
+    the kata's truth needs jumps between unlike poses that no similar-pose rule offers."""
 
     jump_rate: float = 0.3
     """Jump probability to a candidate that matches the particle's frame exactly."""
