@@ -24,6 +24,15 @@ resampling, then prints per method, over the cells:
 * ``to_truth_space``: the share of jumps that land in the space of the truth's nearest
   training pose (next frame), ``stay_in_truth_space`` the stayers' share already there;
 * ``error_mm``: the runs' mean 15-marker error.
+
+On the fixture of 2026-12-21 (/work/t1/results, cells 0-2, graph / switching): walking jumps
+40 / 98 a frame, the graph's count varying by 98 % from frame to frame (16 % of frames without a
+jump) against 6 %; the jumpers' fitness 0.43 / 0.27, offspring after 10 resamplings 0.56 /
+0.33; the particles in 1.7 / 2.5 effective spaces, the stayers' pose 28.8 / 28.0 mm. Gesture:
+2.9 / 96 jumps a frame (an exit open for 6 % of the graph's particles), fitness 0.47 / 0.11,
+1.3 / 2.3 effective spaces, 20 % / 64 % of the stayers in the truth's nearest space and their
+pose 152 / 92 mm: the graph's jumps are the better ones, but its particles stay in the wrong
+spaces. Jogging (cell 0): fitness 0.45 / 0.15.
 """
 
 from __future__ import annotations
