@@ -10,6 +10,13 @@ body: its adaptive relocation share over its largest (``FilterSettings.relocate_
 more log units), so the model explores only while its particles do not explain the image. The
 filter has no hook for this: the benchmark reads the filter's share; a model setting would need
 one line in ``ParticleFilter._inter_transition`` to pass it. Prints the runs as retrack.py does.
+
+On the fixture of 2026-12-21 (/work/t1/results; gated - plain graph, paired): walking is never
+found lost (0 % of frames; runs identical); gesture (cells 0-3 x 5 filter seeds, lost in 33-38 %
+of frames) floor 0.1 -17.0 mm [-56.6, +27.3], 0.3 -35.2 [-62.3, -8.4] (167.2 mm; against the
+switching GPDM +13.5 [-8.1, +40.2], its lead was 48.8); jogging (10 cells x 2, lost in 8 %)
+0.1 +1.9 [-1.1, +5.4] (failed runs 2 -> 4 of 20), 0.3 +3.3 [-0.0, +6.9] (2 -> 7). Exploring
+while lost helps the kata and costs the jog, so it did not become a setting.
 """
 
 from __future__ import annotations

@@ -8,6 +8,11 @@ and landing stay; a particle switches only to a space whose best target for its 
 less than ``C`` (the graph's ``jump_threshold`` is 0.1), chosen uniformly among those, and stays
 where there is none. ``--against`` the plain switching GPDM's runs says what the jumps to
 unlike spaces were worth.
+
+On the fixture of 2026-12-21 (/work/t1/results, below 0.1, cut - plain switching): walking
++0.6 mm [-0.3, +1.5] (10 cells x 2; still -0.8 [-1.6, -0.2] against the graph), gesture
++60.8 [+25.3, +104.3] (cells 0-3 x 5; 214.5 mm against 153.7, the graph 202.4): the switching
+GPDM's lead on the kata is its jumps to unlike spaces, on walking its steady rate.
 """
 
 from __future__ import annotations
