@@ -25,14 +25,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from retrack import paired  # noqa: E402
+from retrack import paired, track_cell  # noqa: E402
 
 from gpdmgraph.experiments.tracking import FAILURE_MM  # noqa: E402
 from gpdmgraph.graph import dynamics_for  # noqa: E402
 from gpdmgraph.graph.io import load_model  # noqa: E402
-from gpdmgraph.track.evaluate import evaluate_run  # noqa: E402
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter  # noqa: E402
-from gpdmgraph.vision.bundle import CaptureBundle  # noqa: E402
+from gpdmgraph.track.filter import FilterSettings  # noqa: E402
 
 
 def similar_only(dynamics, below: float) -> None:
@@ -63,15 +61,9 @@ def main() -> None:
         dynamics = dynamics_for(model, "switching")
         similar_only(dynamics, args.below)
         for repeat in range(args.repeats):
-            filter_seed = seed + 1000 * repeat
-            with CaptureBundle.open(cells / f"{args.protocol}-s{seed}-bundle") as bundle, \
-                    ParticleFilter(dynamics, bundle, bundle.camera,
-                                   settings=FilterSettings(particles=1000),
-                                   rng=np.random.default_rng(filter_seed)) as pf:
-                errors = evaluate_run(pf.run())
-            row = {"cell": seed, "filter_seed": filter_seed,
-                   **{k: errors[k] for k in ("mean_error_mm", "root_error_mm", "pose_error_mm")},
-                   "max_error_mm": max(errors["per_frame_mm"])}
+            row = track_cell(cells, args.protocol, seed, repeat, dynamics,
+                             FilterSettings(particles=1000))
+            filter_seed = row["filter_seed"]
             rows.append(row)
             print(f"{args.protocol} switching below {args.below:g} cell {seed} filter seed "
                   f"{filter_seed}: {row['mean_error_mm']:.1f} mm (largest frame "

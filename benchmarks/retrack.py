@@ -63,6 +63,20 @@ def paired(rows: list[dict], other: list[dict]) -> str:
             f"better in {int((d < 0).sum())}/{len(d)}")
 
 
+def track_cell(cells: Path, protocol: str, seed: int, repeat: int, dynamics,
+               filter_settings: FilterSettings) -> dict:
+    """Track cell ``seed``'s saved render once with ``dynamics``, filter seed seed + 1000 x
+    ``repeat`` (the experiment's own for repeat 0); its errors as a JSON row."""
+    filter_seed = seed + 1000 * repeat
+    with CaptureBundle.open(cells / f"{protocol}-s{seed}-bundle") as bundle, \
+            ParticleFilter(dynamics, bundle, bundle.camera, settings=filter_settings,
+                           rng=np.random.default_rng(filter_seed)) as pf:
+        errors = evaluate_run(pf.run())
+    return {"cell": seed, "filter_seed": filter_seed,
+            **{k: errors[k] for k in ("mean_error_mm", "root_error_mm", "pose_error_mm")},
+            "max_error_mm": max(errors["per_frame_mm"])}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", type=Path)
@@ -88,15 +102,8 @@ def main() -> None:
         model.settings = replace(model.settings, **changes)
         dynamics = dynamics_for(model, args.method)
         for repeat in range(args.repeats):
-            filter_seed = seed + 1000 * repeat
-            with CaptureBundle.open(cells / f"{args.protocol}-s{seed}-bundle") as bundle, \
-                    ParticleFilter(dynamics, bundle, bundle.camera,
-                                   settings=filter_settings,
-                                   rng=np.random.default_rng(filter_seed)) as pf:
-                errors = evaluate_run(pf.run())
-            row = {"cell": seed, "filter_seed": filter_seed,
-                   **{k: errors[k] for k in ("mean_error_mm", "root_error_mm", "pose_error_mm")},
-                   "max_error_mm": max(errors["per_frame_mm"])}
+            row = track_cell(cells, args.protocol, seed, repeat, dynamics, filter_settings)
+            filter_seed = row["filter_seed"]
             rows.append(row)
             print(f"{args.protocol} {args.method} cell {seed} filter seed {filter_seed}: "
                   f"{row['mean_error_mm']:.1f} mm (root {row['root_error_mm']:.1f}, pose "
