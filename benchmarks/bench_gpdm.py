@@ -308,6 +308,7 @@ def main() -> None:
     print(f"{os.cpu_count()} cores; load average (1 / 5 / 15 min) {load()}")
     import gpdmgraph.gp.calls  # noqa: F401  (numba: compiled or loaded now, not while timed)
     import gpdmgraph.gp.contract  # noqa: F401
+    import gpdmgraph.gp.fastexp  # noqa: F401
 
     spec, seqs = walking_poses(("07_01", "07_02"))
     Y = np.vstack(seqs)

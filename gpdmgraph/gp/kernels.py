@@ -36,6 +36,15 @@ EXP_FLOOR = -700.0
 exponents below -708 underflow into subnormals, where ``np.exp`` runs 15-100x slower."""
 
 
+def _exp_inplace(x: np.ndarray) -> np.ndarray:
+    """x <- exp(x) in place, bit for bit ``np.exp`` (``gp.fastexp``: a vectorised copy of the C
+    library's exp where it agrees with numpy's, 2.6x faster than numpy's one call per entry
+    on the AMD EPYC of 2026-12-21; numpy's own elsewhere)."""
+    from gpdmgraph.gp import fastexp  # numba loads on first use
+
+    return fastexp.exp_inplace(x)
+
+
 def sq_dists(A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
     """Squared Euclidean distances between the rows of A (P,d) and B (N,d): (P,N), never < 0."""
     if B is None:
@@ -63,7 +72,7 @@ def _cross_rbf(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear:
     K += (-0.5 * gamma) * np.einsum("ij,ij->i", X, X)[None, :]
     K += (-0.5 * gamma) * np.einsum("ij,ij->i", Z, Z)[:, None]
     np.minimum(K, 0.0, out=K)
-    np.exp(K, out=K)
+    _exp_inplace(K)
     if scale != 1.0:
         K *= scale
     if linear:
@@ -101,7 +110,7 @@ def _training_parts(
     x2 = np.einsum("ij,ij->i", X, X)
     E = buffers.get("E", (contract.packed_size(n),))
     contract.packed_exponent(XT, x2, float(gamma), float(np.log(scale)), EXP_FLOOR, E)
-    np.exp(E, out=E)
+    _exp_inplace(E)
     K = buffers.get("K", (n, n))
     contract.fill_upper(E, XT, float(linear), float(noise + JITTER), K)
     return K, Parts(XT, x2, E)
@@ -130,7 +139,7 @@ def _training(X: np.ndarray, gamma: float, scale: float, linear: float, noise: f
     E.flat[::n + 1] = np.log(scale)
     if np.log(scale) - 2.0 * gamma * float(x2.max()) < EXP_FLOOR:
         np.maximum(E, EXP_FLOOR, out=E)
-    np.exp(E, out=E)
+    _exp_inplace(E)
     if linear:
         K = np.matmul(linear * X, X.T)
         K += E
