@@ -207,3 +207,39 @@ def triangle_gradients(H, E, XT, x2, gamma, linear, dXT):
         sum_mr += row_m * x2[i] + row_mx2 - 2.0 * x_dot_mx
         sum_hxx += x_dot_hx
     return sum_m, sum_mr, sum_hxx, trace
+
+
+CROSS_SIGNATURE = "void(f8[:, ::1], f8[::1], f8[::1], f8, f8[:, ::1])"
+FINISH_SIGNATURE = "void(f8[:, ::1], f8[:, ::1], f8, f8)"
+
+
+@numba.njit(CROSS_SIGNATURE, cache=True, nogil=True)
+def cross_exponent(G, z_term, x_term, gamma, K):
+    """K <- min(G gamma + x_term_j + z_term_i, 0) for the cross-covariance's products
+    G = Z X^T (P, N): one pass for numpy's four (``G * gamma``, two broadcast ``+=`` and
+    ``np.minimum(K, 0)``), the same operations in the same order, so the same bits (no
+    fastmath; NaN propagates as ``np.minimum``'s does; -0.0 becomes 0.0, which exp maps to
+    1 alike)."""
+    p, n = G.shape
+    for i in range(p):
+        zi = z_term[i]
+        g_row = G[i]
+        k_row = K[i]
+        for j in range(n):
+            k = g_row[j] * gamma
+            k = k + x_term[j]
+            k = k + zi
+            k_row[j] = k if (k < 0.0 or k != k) else 0.0
+
+
+@numba.njit(FINISH_SIGNATURE, cache=True, nogil=True)
+def cross_finish(K, G, scale, linear):
+    """K <- K scale + G linear, element by element: numpy's ``K *= scale`` then ``G *=
+    linear; K += G`` in one pass (for a nonzero ``linear``; with scale 1 the product is exact,
+    so it is numpy's ``K += G * linear`` alone)."""
+    p, n = K.shape
+    for i in range(p):
+        g_row = G[i]
+        k_row = K[i]
+        for j in range(n):
+            k_row[j] = k_row[j] * scale + g_row[j] * linear

@@ -64,15 +64,32 @@ def sq_dists(A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
 def _cross_rbf(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear: float):
     """scale * exp(-gamma/2 |z - x|^2) + linear * z.x for test rows Z (P,d), training X (N,d).
 
-    One matrix product and in-place updates: exp(-g/2 |z|^2 - g/2 |x|^2 + g z.x), so a call for
-    a thousand particles makes two (P,N) arrays and no more.
+    One matrix product G = Z X^T, then exp(min(g G - g/2 |x|^2 - g/2 |z|^2, 0)): the exponent
+    and the scale and linear part each one compiled pass over (P,N) (``gp.contract``: numpy's
+    seven passes, the same operations in the same order, so the same bits), the exp in place.
     """
+    from gpdmgraph.gp import contract  # numba loads on first use
+
+    G = Z @ X.T
+    K = np.empty_like(G)
+    contract.cross_exponent(G, (-0.5 * gamma) * np.einsum("ij,ij->i", Z, Z),
+                            (-0.5 * gamma) * np.einsum("ij,ij->i", X, X), float(gamma), K)
+    _exp_inplace(K)
+    if linear:
+        contract.cross_finish(K, G, float(scale), float(linear))
+    elif scale != 1.0:
+        K *= scale
+    return K
+
+
+def _cross_rbf_numpy(Z: np.ndarray, X: np.ndarray, gamma: float, scale: float, linear: float):
+    """:func:`_cross_rbf` in numpy alone (the reference its tests compare with, to the bit)."""
     G = Z @ X.T
     K = G * gamma
     K += (-0.5 * gamma) * np.einsum("ij,ij->i", X, X)[None, :]
     K += (-0.5 * gamma) * np.einsum("ij,ij->i", Z, Z)[:, None]
     np.minimum(K, 0.0, out=K)
-    _exp_inplace(K)
+    np.exp(K, out=K)
     if scale != 1.0:
         K *= scale
     if linear:
