@@ -7,7 +7,8 @@ paper's five steps:
 1. **likelihood**: weight the pose particles by the edge + silhouette likelihood of the frame
    (optionally through annealing layers, Deutscher and Reid); the frame's estimate is recorded
    here: the weighted mean of the particles' markers, and the best particle's pose and root;
-2. **resampling**: systematic resampling of the weighted particles;
+2. **resampling**: systematic resampling of the weighted particles (or, with
+   ``mixture_resampling``, within each latent space separately, the spaces' weights carried);
 3. **inter_transition**: the model's jumps between spaces given the particles' poses;
 4. **intra_transition**: each space's latent dynamics; the root moves by the pose's decoded
    velocity terms (forward, sideways mm/s, heading rate rad/s), the ground step times the
@@ -37,7 +38,9 @@ from gpdmgraph.motion.features import ROOT_TERMS, FeatureSpec, RootStart
 from gpdmgraph.track.resample import (
     effective_sample_size,
     log_sum_exp,
+    mixture_resample,
     normalise_log_weights,
+    space_counts,
     systematic_resample,
 )
 from gpdmgraph.track.run import TrackingRun
@@ -129,6 +132,23 @@ class FilterSettings:
     """Standard deviation of the latent jitter between annealing layers (latent units)."""
     annealing_ground_noise_mm: float = 5.0
     """Standard deviation (mm) of the ground jitter between annealing layers."""
+    mixture_resampling: bool = False
+    """Treat each latent space as a component of a mixture (Vermaak, Doucet and Perez 2003,
+    "Maintaining multi-modality through mixture tracking"): resample within each space
+    separately, and carry each space's mixture weight (the sum of its particles' weights) on
+    its new particles' weights, so that one space's lucky frame does not empty the others and
+    a space that fits better later can take the weight back. Off (the default) resamples all
+    particles together, systematically, as before. A model with one space is tracked as
+    without it (to the bit)."""
+    mixture_floor: float = 0.0
+    """With ``mixture_resampling``: 0 keeps each space's particle count (only jumps move
+    particles between spaces); > 0 gives each space particles in proportion to its mixture
+    weight, but at least this share of ``particles`` to every plausible space (see
+    ``mixture_within``), the weights correcting for the extra particles."""
+    mixture_within: float = 0.0
+    """With ``mixture_floor`` > 0: only spaces whose best particle's log-likelihood this frame
+    is within this many log units of the best particle's get the floor; 0 gives it to every
+    space that has particles."""
     likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
     """Weights and sample counts of the edge + silhouette likelihood."""
     observe: ObserveSettings = field(default_factory=ObserveSettings)
@@ -167,7 +187,8 @@ class ParticleState:
         speed: (P,) speed scale of the decoded ground velocity.
         poses: (P, D) pose vectors (decoded from z at the last mapping).
         markers: (P, 15, 3) mm markers of the poses.
-        weights: (P,) normalised weights (uniform after resampling).
+        weights: (P,) normalised weights (uniform after resampling, unless
+            ``mixture_resampling`` carries each space's mixture weight).
     """
 
     space: np.ndarray
@@ -236,6 +257,8 @@ class ParticleFilter:
             raise ValueError("relocate_share must lie in [0, 1] and relocate_ground_mm be >= 0")
         if not 0.0 <= settings.speed_reversion <= 1.0:
             raise ValueError("speed_reversion must lie in [0, 1]")
+        if not (0.0 <= settings.mixture_floor <= 1.0 and settings.mixture_within >= 0.0):
+            raise ValueError("mixture_floor must lie in [0, 1] and mixture_within be >= 0")
         self.model = model
         self.spec = model.spec
         self.observations = observations
@@ -302,6 +325,7 @@ class ParticleFilter:
         self.height_offset = 0.0
         self._likelihood_trend: tuple[float, float] | None = None
         self._relocate_now = 0.0
+        self._frame_ll = np.zeros(n)
         self._map()
         if s.calibrate_height:
             self.height_offset = self._height_offset(marks)
@@ -496,12 +520,13 @@ class ParticleFilter:
         observation = self._observation()
         for layer in range(s.annealing_layers - 1):
             beta = s.annealing_rate ** (s.annealing_layers - 1 - layer)
-            weights = normalise_log_weights(np.log(st["weights"])
-                                            + beta * self._log_likelihood(observation))
-            self._select(systematic_resample(weights, self.rng))
+            layer_ll = beta * self._log_likelihood(observation)
+            st["weights"] = normalise_log_weights(np.log(st["weights"]) + layer_ll)
+            self._resample(layer_ll)
             self._jitter()
         log_prior = np.log(np.maximum(st["weights"], 1e-300))
-        log_w = log_prior + self._log_likelihood(observation)
+        self._frame_ll = self._log_likelihood(observation)
+        log_w = log_prior + self._frame_ll
         # The weights sum to 1, so this is the log of the likelihood's mean under them.
         self._relocate_now = self._relocation_share(log_sum_exp(log_w))
         weights = normalise_log_weights(log_w)
@@ -548,7 +573,28 @@ class ParticleFilter:
         st["weights"] = np.full(len(index), 1.0 / len(index))
 
     def _resampling(self) -> None:
-        self._select(systematic_resample(self._state["weights"], self.rng))
+        self._resample(self._frame_ll)
+
+    def _resample(self, log_likelihood: np.ndarray) -> None:
+        """Resample the weighted particles: all together (systematic), or with
+        ``mixture_resampling`` within each space, the spaces' counts from ``space_counts`` (the
+        floor's plausibility judged on ``log_likelihood`` (P,)) and their weights carried."""
+        s, st = self.settings, self._state
+        space = st["space"]
+        heads = np.bincount(space)
+        if not s.mixture_resampling or np.count_nonzero(heads) <= 1:
+            self._select(systematic_resample(st["weights"], self.rng))
+            return
+        eligible = None
+        if s.mixture_within > 0.0:
+            best = np.full(len(heads), -np.inf)
+            np.maximum.at(best, space, log_likelihood)
+            eligible = best >= np.max(log_likelihood) - s.mixture_within
+        mass = np.bincount(space, st["weights"], minlength=len(heads))
+        counts = space_counts(mass, heads, s.mixture_floor, eligible)
+        index, weights = mixture_resample(st["weights"], space, counts, self.rng)
+        self._select(index)
+        st["weights"] = weights
 
     def _inter_transition(self) -> None:
         st = self._state

@@ -44,3 +44,83 @@ def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.nda
     cumulative = np.cumsum(weights)
     cumulative[-1] = 1.0
     return np.minimum(np.searchsorted(cumulative, positions, side="right"), n - 1)
+
+
+def space_counts(mass: np.ndarray, heads: np.ndarray, floor: float = 0.0,
+                 eligible: np.ndarray | None = None) -> np.ndarray:
+    """Particle counts (K,) for K spaces (mixture components) that sum to ``heads.sum()``.
+
+    ``mass`` (K,) holds the spaces' mixture weights (sum 1), ``heads`` (K,) their particle
+    counts now. With ``floor`` 0 each space keeps its head count (Vermaak, Doucet and Perez's
+    mixture tracking: a space's weight moves, its particles do not). With ``floor`` > 0 the
+    counts follow the mixture weights, but each ``eligible`` space (default: every space with
+    particles and positive mass) gets at least ``floor`` of them, so that one lucky frame of
+    one space does not empty the others; the floors are capped so that they fit. Shares are
+    water-filled (spaces under the floor are raised to it, the rest shared by mass) and rounded
+    by largest remainder, so the counts are deterministic.
+    """
+    mass = np.asarray(mass, dtype=np.float64)
+    heads = np.asarray(heads, dtype=np.int64)
+    total = int(heads.sum())
+    if floor <= 0.0:
+        return heads.copy()
+    if eligible is None:
+        eligible = heads > 0
+    eligible = np.asarray(eligible, dtype=bool) & (heads > 0) & (mass > 0.0)
+    floor = min(float(floor), 1.0 / max(int(eligible.sum()), 1))
+    raised = np.zeros(len(mass), dtype=bool)
+    for _ in range(len(mass) + 1):   # each pass raises one more space at least, or stops
+        rest = 1.0 - floor * raised.sum()
+        share = np.where(raised, floor, mass * rest / max(mass[~raised].sum(), 1e-300))
+        low = eligible & ~raised & (share < floor)
+        if not low.any():
+            break
+        raised |= low
+    share = share / share.sum()
+    exact = share * total
+    counts = np.floor(exact).astype(np.int64)
+    short = total - int(counts.sum())
+    if short > 0:
+        counts[np.argsort(counts - exact, kind="stable")[:short]] += 1
+    return counts
+
+
+def mixture_resample(weights: np.ndarray, space: np.ndarray, counts: np.ndarray,
+                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Resample within each space separately (Vermaak, Doucet and Perez 2003, mixture tracking).
+
+    ``weights`` (P,) are normalised, ``space`` (P,) each particle's space in 0..K-1, ``counts``
+    (K,) how many particles each space gets (``space_counts``; a space with no particle must
+    get none). Each space draws its count by systematic resampling on its own normalised
+    weights (one uniform offset per space). Returns the indices (sum(counts),) and the new
+    particles' weights: a space's mixture weight (the sum of its particles' weights) spread
+    evenly over its new particles, renormalised over the spaces that got any. Vectorised over
+    particles: one sort and one ``searchsorted``.
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    space = np.asarray(space, dtype=np.int64)
+    counts = np.asarray(counts, dtype=np.int64)
+    k = len(counts)
+    heads = np.bincount(space, minlength=k)
+    if np.any((counts > 0) & (heads == 0)):
+        raise ValueError("a space with no particle cannot be resampled into")
+    mass = np.bincount(space, weights, minlength=k)
+    order = np.argsort(space, kind="stable")
+    g, w = space[order], weights[order]
+    # Each space's weights normalised within it (uniform where its mass is 0), laid end to end
+    # as g + the cumulative share within g, which ends at exactly g + 1.
+    within = np.where(mass[g] > 0.0, w / np.where(mass[g] > 0.0, mass[g], 1.0), 1.0 / heads[g])
+    start = np.concatenate([[0], np.cumsum(heads)])
+    csum = np.cumsum(within)
+    local = csum - np.concatenate([[0.0], csum])[start[g]]
+    local[start[1:][heads > 0] - 1] = 1.0
+    key = g + local
+    draw = np.repeat(np.arange(k), counts)
+    first = np.concatenate([[0], np.cumsum(counts)])
+    j = np.arange(len(draw)) - first[draw]
+    positions = draw + (rng.random(k)[draw] + j) / counts[draw]
+    picked = np.searchsorted(key, positions, side="right")
+    picked = np.clip(picked, start[draw], start[draw + 1] - 1)
+    kept = np.where(counts > 0, mass, 0.0)
+    per = kept / max(kept.sum(), 1e-300) / np.maximum(counts, 1)
+    return order[picked], per[draw]
