@@ -49,6 +49,9 @@ def test_mixture_resampling_draws_each_space_its_count_and_carries_its_weight():
         expected = counts[k] * weights[own] / mass[k]
         assert np.all(copies >= np.floor(expected) - 1e-9)
         assert np.all(copies <= np.ceil(expected) + 1e-9)
+    # Given mixture weights (e.g. mixed with a switching prior) are carried instead of the sums.
+    index, new = mixture_resample(weights, space, counts, rng, mass=np.array([0.5, 0.3, 0.2]))
+    np.testing.assert_allclose(np.bincount(space[index], new, minlength=3), [0.5, 0.3, 0.2])
     with pytest.raises(ValueError):
         mixture_resample(weights, np.zeros(400, dtype=np.int64), counts, rng)
 
@@ -114,6 +117,16 @@ def test_mixture_resampling_keeps_a_losing_space_alive_and_its_weight_small(capt
         np.testing.assert_allclose(weight.sum(), 1.0, rtol=1e-5)
         assert weight[run["particles_space"][-1] == 1].sum() < 0.05
         assert error(run) < error(plain) + 5.0
+    # Space 1 decodes the last frame's pose from frame 3 on, so it fits the truth again at
+    # the end. Without a switch its weight, the product of 11 frames' likelihoods, is lost
+    # for good (1e-35); a switch of 0.3 keeps 0.15 of it before each likelihood, and it takes
+    # the weight back.
+    switch = track(capture, TwoReplays, FilterSettings(particles=200, mixture_resampling=True,
+                                                       mixture_switch=0.3))
+    shares = [(run["particles_weight"][1:] * (run["particles_space"][1:] == 1)).sum(axis=1)
+              for run in (keep, switch)]
+    assert np.all(shares[1] > 1e4 * shares[0])
+    assert shares[0][-1] < 1e-20 and shares[1][-1] > 0.1
 
 
 def test_one_space_tracks_to_the_bit_as_without_mixture_resampling(capture):

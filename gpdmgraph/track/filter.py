@@ -149,6 +149,15 @@ class FilterSettings:
     """With ``mixture_floor`` > 0: only spaces whose best particle's log-likelihood this frame
     is within this many log units of the best particle's get the floor; 0 gives it to every
     space that has particles."""
+    mixture_switch: float = 0.0
+    """With ``mixture_resampling``: the share of every space's mixture weight that is spread
+    evenly over the spaces with particles at each resampling, a Markov switch on the mixture
+    label (as an interacting multiple model filter's), so that a space's weight never falls
+    below ``mixture_switch / K`` before the frame's likelihood: a space that lost for many
+    frames takes the weight back within a few frames once it fits better (by the product of
+    the per-frame likelihoods alone, jogging's take 015 kept 0.000-0.003 of the weight in
+    frames 55-69 while its particles fit frames 58-63 best). 0 carries the weights as they
+    are."""
     likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
     """Weights and sample counts of the edge + silhouette likelihood."""
     observe: ObserveSettings = field(default_factory=ObserveSettings)
@@ -257,8 +266,10 @@ class ParticleFilter:
             raise ValueError("relocate_share must lie in [0, 1] and relocate_ground_mm be >= 0")
         if not 0.0 <= settings.speed_reversion <= 1.0:
             raise ValueError("speed_reversion must lie in [0, 1]")
-        if not (0.0 <= settings.mixture_floor <= 1.0 and settings.mixture_within >= 0.0):
-            raise ValueError("mixture_floor must lie in [0, 1] and mixture_within be >= 0")
+        if not (0.0 <= settings.mixture_floor <= 1.0 and settings.mixture_within >= 0.0
+                and 0.0 <= settings.mixture_switch <= 1.0):
+            raise ValueError("mixture_floor and mixture_switch must lie in [0, 1] and "
+                             "mixture_within be >= 0")
         self.model = model
         self.spec = model.spec
         self.observations = observations
@@ -591,8 +602,12 @@ class ParticleFilter:
             np.maximum.at(best, space, log_likelihood)
             eligible = best >= np.max(log_likelihood) - s.mixture_within
         mass = np.bincount(space, st["weights"], minlength=len(heads))
+        if s.mixture_switch > 0.0:
+            occupied = heads > 0
+            mass = ((1.0 - s.mixture_switch) * mass
+                    + s.mixture_switch * occupied / np.count_nonzero(occupied))
         counts = space_counts(mass, heads, s.mixture_floor, eligible)
-        index, weights = mixture_resample(st["weights"], space, counts, self.rng)
+        index, weights = mixture_resample(st["weights"], space, counts, self.rng, mass)
         self._select(index)
         st["weights"] = weights
 

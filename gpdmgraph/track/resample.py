@@ -86,7 +86,8 @@ def space_counts(mass: np.ndarray, heads: np.ndarray, floor: float = 0.0,
 
 
 def mixture_resample(weights: np.ndarray, space: np.ndarray, counts: np.ndarray,
-                     rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+                     rng: np.random.Generator, mass: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Resample within each space separately (Vermaak, Doucet and Perez 2003, mixture tracking).
 
     ``weights`` (P,) are normalised, ``space`` (P,) each particle's space in 0..K-1, ``counts``
@@ -94,8 +95,9 @@ def mixture_resample(weights: np.ndarray, space: np.ndarray, counts: np.ndarray,
     get none). Each space draws its count by systematic resampling on its own normalised
     weights (one uniform offset per space). Returns the indices (sum(counts),) and the new
     particles' weights: a space's mixture weight (the sum of its particles' weights) spread
-    evenly over its new particles, renormalised over the spaces that got any. Vectorised over
-    particles: one sort and one ``searchsorted``.
+    evenly over its new particles, renormalised over the spaces that got any (``mass`` (K,)
+    replaces the sums, e.g. mixed with a switching prior). Vectorised over particles: one sort
+    and one ``searchsorted``.
     """
     weights = np.asarray(weights, dtype=np.float64)
     space = np.asarray(space, dtype=np.int64)
@@ -104,7 +106,9 @@ def mixture_resample(weights: np.ndarray, space: np.ndarray, counts: np.ndarray,
     heads = np.bincount(space, minlength=k)
     if np.any((counts > 0) & (heads == 0)):
         raise ValueError("a space with no particle cannot be resampled into")
-    mass = np.bincount(space, weights, minlength=k)
+    own = np.bincount(space, weights, minlength=k)
+    carried = own if mass is None else np.asarray(mass, dtype=np.float64)
+    mass = own
     order = np.argsort(space, kind="stable")
     g, w = space[order], weights[order]
     # Each space's weights normalised within it (uniform where its mass is 0), laid end to end
@@ -121,6 +125,6 @@ def mixture_resample(weights: np.ndarray, space: np.ndarray, counts: np.ndarray,
     positions = draw + (rng.random(k)[draw] + j) / counts[draw]
     picked = np.searchsorted(key, positions, side="right")
     picked = np.clip(picked, start[draw], start[draw + 1] - 1)
-    kept = np.where(counts > 0, mass, 0.0)
+    kept = np.where(counts > 0, carried, 0.0)
     per = kept / max(kept.sum(), 1e-300) / np.maximum(counts, 1)
     return order[picked], per[draw]
