@@ -101,7 +101,34 @@ class ProjectedCones:
 
 
 def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
-    """Project the cones of markers (P, 15, 3) mm to image trapezoids."""
+    """Project the cones of markers (P, 15, 3) mm to image trapezoids.
+
+    The camera transform and the torso's outline in numpy, the rest compiled pose by pose
+    (:mod:`gpdmgraph.vision.cone_projection`: the same bits as :func:`project_cones_numpy`,
+    which a camera with lens distortion still takes)."""
+    if np.any(camera.dist):
+        return project_cones_numpy(markers, camera, body)
+    from gpdmgraph.vision.cone_projection import project_cone_arrays  # numba loads on first use
+
+    m = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)
+    cam = np.ascontiguousarray(camera.to_camera(m), dtype=np.float32)
+    f = np.float32(camera.focal)
+    torso = np.ascontiguousarray(body.torso_half_widths(cam), dtype=np.float32)
+    focal_radii = np.ascontiguousarray(f * body.radii.astype(np.float32))
+    n = len(cam)
+    start, end, axis = (np.empty((n, 10, 2), np.float32) for _ in range(3))
+    length, r0, r1, depth = (np.empty((n, 10), np.float32) for _ in range(4))
+    hands = np.empty((n, 2, 2), np.float32)
+    K = camera.K
+    project_cone_arrays(cam, torso, focal_radii, f, np.float32(body.hand_fraction),
+                        float(K[0, 0]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2]),
+                        start, end, axis, length, r0, r1, depth, hands)
+    return ProjectedCones(start, end, axis, length, r0, r1, depth, hands)
+
+
+def project_cones_numpy(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
+    """:func:`project_cones` in numpy alone, for any camera (the compiled version's
+    reference)."""
     m = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)
     cam = camera.to_camera(m)
     pix = camera.project_camera(cam)

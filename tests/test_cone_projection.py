@@ -1,0 +1,37 @@
+"""The compiled cone projection against the numpy version, to the bit (seeded)."""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+import numpy as np
+from vision_fixtures import walk_body, walk_camera, walk_landmarks
+
+from gpdmgraph.vision.likelihood import project_cones, project_cones_numpy
+
+
+def _assert_same(a, b):
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        assert x.dtype == y.dtype == np.float32 and x.shape == y.shape, f.name
+        assert np.array_equal(x.view(np.int32), y.view(np.int32)), f.name
+
+
+def test_compiled_projection_is_numpys_to_the_bit():
+    rng = np.random.default_rng(4)
+    markers = walk_landmarks()[:, :15]
+    camera, body = walk_camera(), walk_body()
+    for spread in (0.0, 30.0, 300.0):
+        poses = markers[rng.integers(0, len(markers), 400)] + rng.normal(0, spread, (400, 15, 3))
+        poses[0] = poses[0, :1]   # every marker at one point: zero-length cones
+        poses[1, :, 2] = -camera.t[2] - 1.0   # near or behind the camera: clamped depths
+        _assert_same(project_cones(poses, camera, body), project_cones_numpy(poses, camera, body))
+
+
+def test_distortion_takes_the_numpy_version():
+    camera = replace(walk_camera(), dist=np.array([0.01, 0.0, 0.0, 0.0, 0.0]))
+    markers = walk_landmarks()[:20, :15]
+    cones = project_cones(markers, camera, walk_body())
+    _assert_same(cones, project_cones_numpy(markers, camera, walk_body()))
+    plain = project_cones(markers, walk_camera(), walk_body())
+    assert not np.array_equal(cones.start, plain.start)
