@@ -29,11 +29,18 @@ pytestmark = pytest.mark.browser
 
 
 
+def _canvas_png(page) -> bytes:
+    """A PNG of the 3D canvas, cut from a page screenshot: an element screenshot first waits for
+    the element to stay put over two animation frames, which a playing canvas on a loaded
+    machine can miss for longer than the timeout."""
+    return page.screenshot(clip=page.locator("canvas").first.bounding_box())
+
+
 def _canvas_spread(page) -> float:
     """Standard deviation of the 3D canvas's pixels (a blank canvas has about 0)."""
     import cv2
 
-    png = page.locator("canvas").first.screenshot()
+    png = _canvas_png(page)
     image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
     return float(image.std())
 
@@ -87,6 +94,18 @@ def _drag_along(page, track, start: float, end: float) -> None:
     page.mouse.down()
     page.mouse.move(box["x"] + end * box["width"], y, steps=8)
     page.mouse.up()
+
+
+def _tab_session(server, other):
+    """The server's session of the one tab that is not ``other``'s, or None while there is not
+    exactly one (after a reconnect the tab has a new session and the old one is gone)."""
+    found = [session for session in server.sessions.values() if session is not other]
+    return found[0] if len(found) == 1 else None
+
+
+def _frame_of_tab(server, other) -> int | None:
+    session = _tab_session(server, other)
+    return None if session is None else session.scene.frame
 
 
 def _screen_point(session, point: np.ndarray, width: int, height: int) -> tuple[float, float]:
@@ -169,6 +188,8 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
             page = browser.new_page(viewport={"width": width, "height": height})
+            console: list[str] = []
+            page.on("console", lambda message: console.append(message.text[:200]))
             page.goto(server.url)
             _wait_text(page, run_id)
             assert page.locator("a.scene").get_attribute("href") == server.scene_url
@@ -188,7 +209,7 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             # the software-WebGL client draws its first frames late on a loaded machine
             assert _until(lambda: _canvas_spread(page) > 5.0, 30.0), "the 3D canvas is blank"
             time.sleep(0.5)  # a frame that is still drawing makes the next comparison trivial
-            shot0 = page.locator("canvas").first.screenshot()
+            shot0 = _canvas_png(page)
             numbers0 = page.get_by_text("of 200").first.inner_text()
 
             # one tab's cursor moves, the other's stays
@@ -200,21 +221,32 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             _wait_text(page, "21 / 29")
             assert theirs.scene.frame == 0 and other.get_by_text("0 / 29").count() > 0
             assert page.get_by_text("of 200").first.inner_text() != numbers0
-            assert _until(lambda: page.locator("canvas").first.screenshot() != shot0, 20.0), \
+            assert _until(lambda: _canvas_png(page) != shot0, 20.0), \
                 "the 3D canvas did not change with the frame"
             # the address follows the cursor
             assert _until(lambda: "frame=21" in page.url), page.url
 
             # drag the frame slider itself: press on its track near the end, drag to a third
-            # and release. On a loaded machine the software-WebGL client sometimes restarts its
-            # page (its WebGL notice comes back) and drops the whole drag: the slider stays at
-            # 21 in the browser too, and no update reaches the server. Then drag once more
+            # and release. On a loaded machine the software-WebGL client sometimes reconnects
+            # (its WebGL notice comes back and the server opens a new session for the tab,
+            # restored from the address at frame 21) and drops a drag that lands meanwhile:
+            # then follow the tab's new session and drag once more
             thumb = page.get_by_role("slider").first
-            for attempt in range(2):
+            client_values = []
+            for _ in range(3):
+                _until(lambda: thumb.get_attribute("aria-valuenow")
+                       == str(_frame_of_tab(server, theirs)), 10.0)
+                thumb.scroll_into_view_if_needed()
                 _drag_along(page, thumb.locator("xpath=.."), 0.9, 1 / 3)
-                if _until(lambda: 5 <= mine.scene.frame <= 14, 8.0 if attempt == 0 else 25.0):
+                if _until(lambda: 5 <= (_frame_of_tab(server, theirs) or -1) <= 14, 10.0):
                     break
-            assert 5 <= mine.scene.frame <= 14, f"the slider moved to {mine.scene.frame}"
+                client_values.append(thumb.get_attribute("aria-valuenow"))
+            assert _until(lambda: _tab_session(server, theirs) is not None)
+            mine = _tab_session(server, theirs)
+            assert 5 <= mine.scene.frame <= 14, (
+                f"the slider moved to {mine.scene.frame} (the browser's slider read "
+                f"{client_values}; sessions {sorted(server.sessions)}; console: "
+                f"{[line for line in console if 'onnect' in line]})")
             _wait_text(page, f"{mine.scene.frame} / 29")
             other.close()
             assert _until(lambda: len(server.sessions) == 1)
@@ -386,7 +418,7 @@ def test_recording_opens_offline_with_no_server(demo_data, tmp_path: Path) -> No
         _dismiss_software_webgl_toast(page)
 
         def canvas() -> np.ndarray:
-            png = page.locator("canvas").first.screenshot()
+            png = _canvas_png(page)
             return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
         # the recording loads and starts playing late on a loaded machine: wait for the body,
         # then for a later frame that differs from it
