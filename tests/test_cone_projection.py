@@ -35,3 +35,23 @@ def test_distortion_takes_the_numpy_version():
     _assert_same(cones, project_cones_numpy(markers, camera, walk_body()))
     plain = project_cones(markers, walk_camera(), walk_body())
     assert not np.array_equal(cones.start, plain.start)
+
+
+def test_camera_points_are_to_cameras():
+    """Bit for bit ``Camera.to_camera`` (by the kernel where EXACT_TRANSFORM, else numpy)."""
+    from gpdmgraph.vision import cone_projection
+
+    camera = walk_camera()
+    rng = np.random.default_rng(8)
+    points = (walk_landmarks()[rng.integers(0, 150, 300), :15]
+              + rng.normal(0.0, 100.0, (300, 15, 3))).astype(np.float32)
+    points[0] = 0.0
+    want = camera.to_camera(points)
+    got = cone_projection.camera_points(points, camera.R, camera.t)
+    assert got.dtype == np.float32 and np.array_equal(got.view(np.int32), want.view(np.int32))
+    out = np.empty_like(points)
+    cone_projection._camera_points_kernel(points, camera.R.T.astype(np.float32).copy(),
+                                          camera.t.astype(np.float32), out)
+    assert np.allclose(out, want, rtol=1e-6, atol=1e-3)   # anywhere: the same transform
+    if cone_projection.EXACT_TRANSFORM:   # then the kernel itself is numpy's, to the bit
+        assert np.array_equal(out.view(np.int32), want.view(np.int32))

@@ -103,15 +103,15 @@ class ProjectedCones:
 def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
     """Project the cones of markers (P, 15, 3) mm to image trapezoids.
 
-    The camera transform and the torso's outline in numpy, the rest compiled pose by pose
+    The torso's outline in numpy, the camera transform and the rest compiled pose by pose
     (:mod:`gpdmgraph.vision.cone_projection`: the same bits as :func:`project_cones_numpy`,
     which a camera with lens distortion still takes)."""
     if np.any(camera.dist):
         return project_cones_numpy(markers, camera, body)
-    from gpdmgraph.vision.cone_projection import project_cone_arrays  # numba loads on first use
+    from gpdmgraph.vision.cone_projection import camera_points, project_cone_arrays
 
     m = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)
-    cam = np.ascontiguousarray(camera.to_camera(m), dtype=np.float32)
+    cam = camera_points(m, camera.R, camera.t)   # camera.to_camera(m), bit for bit
     f = np.float32(camera.focal)
     torso = np.ascontiguousarray(body.torso_half_widths(cam), dtype=np.float32)
     focal_radii = np.ascontiguousarray(f * body.radii.astype(np.float32))
