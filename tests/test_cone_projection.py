@@ -55,3 +55,23 @@ def test_camera_points_are_to_cameras():
     assert np.allclose(out, want, rtol=1e-6, atol=1e-3)   # anywhere: the same transform
     if cone_projection.EXACT_TRANSFORM:   # then the kernel itself is numpy's, to the bit
         assert np.array_equal(out.view(np.int32), want.view(np.int32))
+
+
+def test_torso_half_widths_are_the_bodys():
+    from gpdmgraph.vision import cone_projection
+
+    camera, body = walk_camera(), walk_body()
+    rng = np.random.default_rng(9)
+    points = (walk_landmarks()[rng.integers(0, 150, 300), :15]
+              + rng.normal(0.0, 40.0, (300, 15, 3))).astype(np.float32)
+    points[0] = points[0, :1]   # a degenerate torso: every point at one place
+    cam = camera.to_camera(points)
+    want = body.torso_half_widths(cam)
+    got = cone_projection.torso_half_widths(body, cam)
+    assert got.dtype == np.float32 and np.array_equal(got.view(np.int32), want.view(np.int32))
+    out = np.empty((300, 2), np.float32)
+    cone_projection.torso_half_widths_kernel(cam, body.radii[0].astype(np.float32),
+                                             body.torso_depth.astype(np.float32), out)
+    assert np.allclose(out, want, rtol=1e-5)
+    if cone_projection.EXACT_TORSO:
+        assert np.array_equal(out.view(np.int32), want.view(np.int32))

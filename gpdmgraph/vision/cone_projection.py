@@ -3,8 +3,8 @@
 :func:`gpdmgraph.vision.likelihood.project_cones` projects each pose's 15 cone points, reads
 the cones' ends and depths off them, scales the radii and measures the axes: two dozen numpy
 operations over (P, 15) and (P, 10) float32 arrays and fancy-indexed copies, about 0.9 ms at
-1000 poses on the AMD EPYC of 2026-12-21 (the camera transform and the torso's outline, which
-stay in numpy, another 0.5). This kernel does those element-wise steps pose by pose, with the
+1000 poses on the AMD EPYC of 2026-12-21 (the camera transform and the torso's outline another
+0.7). This kernel does those element-wise steps pose by pose, with the
 very operations numpy makes in the same order and types (float32, the pixel mapping in
 float64 then rounded, as numpy promotes it; no fastmath; NaN through the clamps as
 ``np.maximum`` passes it), so the arrays are the same to the bit (a test compares them with
@@ -17,7 +17,9 @@ points makes one OpenBLAS sgemm call per pose (0.43 ms at 1000 poses, 0.04 ms he
 (fused multiply-adds into a zeroed accumulator, in order, then the alpha = 1, beta = 0 store),
 and is used only where an import-time check finds it equal to numpy's to the bit
 (:data:`EXACT_TRANSFORM`; 13.5M seeded coordinates checked on the AMD EPYC of 2026-12-21:
-0 mismatches); elsewhere numpy's matmul runs.
+0 mismatches); elsewhere numpy's matmul runs. The torso's outline
+(:func:`torso_half_widths`) likewise, its three-term dot products and norms summed left to
+right as numpy's einsum and add.reduce sum three terms (:data:`EXACT_TORSO`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,17 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from gpdmgraph.vision.body import CONE_MARKERS, ELBOWS, WRISTS
+from gpdmgraph.vision.body import (
+    CONE_MARKERS,
+    ELBOWS,
+    LHIP,
+    LSHOULDER,
+    PELVIS,
+    RHIP,
+    RSHOULDER,
+    THORAX,
+    WRISTS,
+)
 
 F32 = np.float32
 _STARTS = np.ascontiguousarray(CONE_MARKERS[:, 0], dtype=np.int64)
@@ -163,4 +175,77 @@ def camera_points(points: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarra
     points = np.ascontiguousarray(points, dtype=np.float32)
     out = np.empty_like(points)
     _camera_points_kernel(points, RT, t32, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _unit3(v0, v1, v2, eps):
+    """``body._unit`` of one float32 3-vector: v / max(|v|, eps), |v|^2 summed left to right
+    as numpy's add.reduce sums three."""
+    n = np.sqrt((v0 * v0 + v1 * v1) + v2 * v2)
+    n = n if (n > eps or n != n) else eps
+    return v0 / n, v1 / n, v2 / n
+
+
+@numba.njit("void(f4[:, :, ::1], f4[::1], f4[::1], f4[:, ::1])", cache=True, nogil=True)
+def torso_half_widths_kernel(cam, half_width, half_depth, out):
+    """``BodyModel.torso_half_widths`` of camera-frame cone points (P, 15, 3) float32 into
+    out (P, 2): the same float32 operations in the same order (the three-term dot products
+    and norms summed left to right, as numpy's einsum and add.reduce do for three terms)."""
+    eps = F32(1e-6)
+    for p in range(cam.shape[0]):
+        a0, a1, a2 = _unit3(cam[p, THORAX, 0] - cam[p, PELVIS, 0],
+                            cam[p, THORAX, 1] - cam[p, PELVIS, 1],
+                            cam[p, THORAX, 2] - cam[p, PELVIS, 2], eps)
+        c0 = cam[p, RSHOULDER, 0] - cam[p, LSHOULDER, 0] + cam[p, RHIP, 0] - cam[p, LHIP, 0]
+        c1 = cam[p, RSHOULDER, 1] - cam[p, LSHOULDER, 1] + cam[p, RHIP, 1] - cam[p, LHIP, 1]
+        c2 = cam[p, RSHOULDER, 2] - cam[p, LSHOULDER, 2] + cam[p, RHIP, 2] - cam[p, LHIP, 2]
+        d = (c0 * a0 + c1 * a1) + c2 * a2
+        l0, l1, l2 = _unit3(c0 - d * a0, c1 - d * a1, c2 - d * a2, eps)
+        f0 = a1 * l2 - a2 * l1
+        f1 = a2 * l0 - a0 * l2
+        f2 = a0 * l1 - a1 * l0
+        for k in range(2):
+            m = PELVIS if k == 0 else THORAX
+            e0, e1, e2 = cam[p, m, 0], cam[p, m, 1], cam[p, m, 2]
+            along_l = (e0 * l0 + e1 * l1) + e2 * l2
+            along_s = (e0 * f0 + e1 * f1) + e2 * f2
+            across_sq = along_l * along_l + along_s * along_s
+            across_sq = across_sq if (across_sq > eps or across_sq != across_sq) else eps
+            a, b = half_width[k], half_depth[k]
+            out[p, k] = np.sqrt((a * a * along_s * along_s + b * b * along_l * along_l)
+                                / across_sq)
+
+
+def _torso_agrees() -> bool:
+    """Whether the kernel gives ``BodyModel.torso_half_widths``' bits on seeded poses (a
+    standing body's cone points, turned, moved and jittered; degenerate ones included)."""
+    from gpdmgraph.vision.body import BodyModel
+
+    rng = np.random.default_rng(20261222)
+    base = rng.normal(0.0, 300.0, (15, 3))
+    body = BodyModel.from_markers(base[None])
+    cam = (base + rng.normal(0.0, 1.0, (400, 15, 3)) * 10.0 ** rng.uniform(-2, 2.5, (400, 1, 1))
+           + np.array([0.0, 0.0, 4000.0])).astype(np.float32)
+    cam[0] = cam[0, :1]
+    cam[1, [THORAX, PELVIS]] = cam[1, PELVIS]
+    out = np.empty((len(cam), 2), np.float32)
+    torso_half_widths_kernel(cam, body.radii[0].astype(np.float32),
+                             body.torso_depth.astype(np.float32), out)
+    want = body.torso_half_widths(cam)
+    return bool(np.array_equal(out.view(np.int32), want.view(np.int32)))
+
+
+EXACT_TORSO = _torso_agrees()
+"""True where :func:`torso_half_widths` computes with the kernel (equal to numpy's here)."""
+
+
+def torso_half_widths(body, cam: np.ndarray) -> np.ndarray:
+    """``body.torso_half_widths(cam)`` (float32 (P, 15, 3) camera-frame cone points), bit for
+    bit: by the kernel where :data:`EXACT_TORSO`, else by numpy."""
+    if not EXACT_TORSO or cam.dtype != np.float32:
+        return body.torso_half_widths(cam)
+    out = np.empty((len(cam), 2), np.float32)
+    torso_half_widths_kernel(np.ascontiguousarray(cam), body.radii[0].astype(np.float32),
+                             body.torso_depth.astype(np.float32), out)
     return out

@@ -103,17 +103,20 @@ class ProjectedCones:
 def project_cones(markers: np.ndarray, camera: Camera, body: BodyModel) -> ProjectedCones:
     """Project the cones of markers (P, 15, 3) mm to image trapezoids.
 
-    The torso's outline in numpy, the camera transform and the rest compiled pose by pose
-    (:mod:`gpdmgraph.vision.cone_projection`: the same bits as :func:`project_cones_numpy`,
-    which a camera with lens distortion still takes)."""
+    Compiled pose by pose (:mod:`gpdmgraph.vision.cone_projection`: the same bits as
+    :func:`project_cones_numpy`, which a camera with lens distortion still takes)."""
     if np.any(camera.dist):
         return project_cones_numpy(markers, camera, body)
-    from gpdmgraph.vision.cone_projection import camera_points, project_cone_arrays
+    from gpdmgraph.vision.cone_projection import (
+        camera_points,
+        project_cone_arrays,
+        torso_half_widths,
+    )
 
     m = body.cone_points(np.reshape(markers, (-1, 15, 3)), np.float32)
     cam = camera_points(m, camera.R, camera.t)   # camera.to_camera(m), bit for bit
     f = np.float32(camera.focal)
-    torso = np.ascontiguousarray(body.torso_half_widths(cam), dtype=np.float32)
+    torso = np.ascontiguousarray(torso_half_widths(body, cam), dtype=np.float32)
     focal_radii = np.ascontiguousarray(f * body.radii.astype(np.float32))
     n = len(cam)
     start, end, axis = (np.empty((n, 10, 2), np.float32) for _ in range(3))
