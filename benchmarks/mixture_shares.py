@@ -1,20 +1,20 @@
 """Where the filter's weight sits, space by space, with and without mixture resampling (#12).
 
     python benchmarks/mixture_shares.py RESULTS [--protocol jogging] [--method graph]
-        [--cells 0 1 ...] [--frames 55 69] [--filter KEY=VALUE ...] [--saved]
+        [--cells 0 1 ...] [--frames 55 69] [--step 1] [--filter KEY=VALUE ...] [--saved]
 
 ``RESULTS`` is a ``gpdmgraph experiment tracking --out RESULTS`` folder. Each cell's render is
 tracked with its saved model and filter seed (the experiment's own run; ``--saved`` reads the
 saved run instead of tracking), the filter settings changed by ``--filter`` (e.g.
-``mixture_resampling=1 mixture_floor=0.05``). Printed, per cell and as the mean over cells, for
-every frame of ``--frames`` (inclusive, 0-based): the weight share (after the likelihood) of
-each training take's spaces (when the protocol trains on more than one), the particles' head
-share of them, the weight and head share in the space of the truth's nearest training pose
-(Eq. 8; Fig. 7's dots), the effective number of spaces
-by weight and by head count (1 / sum of squared shares), and the frame's error; when tracking,
-also each take's evidence this frame: the log of its particles' mean likelihood (as if its
-particles were weighted alike), less the best take's (0 = the best), mean over cells. Then each
-cell's mean error over those frames and over the whole run.
+``mixture_resampling=1 mixture_floor=0.05``). Printed, as the mean over cells, for the frames
+of ``--frames`` (inclusive, 0-based; a row is the mean of ``--step`` frames): the weight share
+(after the likelihood) of each training take's spaces (when the protocol trains on more than
+one), the particles' head share of them, the weight and head share in the space of the
+truth's nearest training pose (Eq. 8; Fig. 7's dots), the effective number of spaces by
+weight and by head count (1 / sum of squared shares), and the error; when tracking, also each
+take's evidence: the log of its particles' mean likelihood (as if its particles were weighted
+alike), less the best take's (0 = the best). Then per cell: the take shares and the truth's
+space's weight over those frames and the whole run, the errors, the effective spaces.
 """
 
 from __future__ import annotations
@@ -100,7 +100,8 @@ def cell_arrays(cells: Path, protocol: str, method: str, seed: int,
 
 def by_take(shares: np.ndarray, takes: np.ndarray, names: list[str]) -> np.ndarray:
     """(T, K) space shares summed into (T, len(names)) take shares."""
-    return np.stack([shares[:, takes == n].sum(axis=1) for n in names], axis=1)
+    return np.stack([shares[:, takes == n].sum(axis=1) for n in names]
+                    + [np.zeros(len(shares))], axis=1)[:, :len(names)]
 
 
 def main() -> None:
@@ -113,6 +114,7 @@ def main() -> None:
     parser.add_argument("--filter", dest="filter_settings", nargs="*", default=[],
                         metavar="KEY=VALUE", help="numeric FilterSettings fields to replace")
     parser.add_argument("--saved", action="store_true", help="read the experiment's runs")
+    parser.add_argument("--step", type=int, default=1, help="frames per printed row (means)")
 
     args = parser.parse_args()
     cells = args.results / "cells"
@@ -129,19 +131,21 @@ def main() -> None:
           + "   truth's space  eff.spaces w / heads  error mm")
     if names and all(d["log_l"] is not None for d in data.values()):
         print("evidence per take (log mean likelihood less the best take's), mean over cells")
-        for t in range(a, b + 1):
-            ev = np.nanmean([take_evidence(d, t, names) for d in data.values()], axis=0)
+        for t in range(a, b + 1, args.step):
+            ev = np.nanmean([take_evidence(d, u, names) for d in data.values()
+                             for u in range(t, min(t + args.step, b + 1))], axis=0)
             print(f"{t:5d}  " + "".join(f"{x:15.1f}  " for x in ev))
     take_w = {s: by_take(d["weight"], d["takes"], names) for s, d in data.items()}
     take_h = {s: by_take(d["heads"], d["takes"], names) for s, d in data.items()}
-    for t in range(a, b + 1):
-        w = np.mean([take_w[s][t] for s in data], axis=0)
-        h = np.mean([take_h[s][t] for s in data], axis=0)
-        ew = np.mean([effective(d["weight"][t]) for d in data.values()])
-        eh = np.mean([effective(d["heads"][t]) for d in data.values()])
-        err = np.mean([d["error"][t] for d in data.values()])
-        tw = np.mean([d["weight"][t, d["near"][t]] for d in data.values()])
-        th = np.mean([d["heads"][t, d["near"][t]] for d in data.values()])
+    for t in range(a, b + 1, args.step):
+        u = np.arange(t, min(t + args.step, b + 1))
+        w = np.mean([take_w[s][u].mean(axis=0) for s in data], axis=0)
+        h = np.mean([take_h[s][u].mean(axis=0) for s in data], axis=0)
+        ew = np.mean([effective(d["weight"][u]).mean() for d in data.values()])
+        eh = np.mean([effective(d["heads"][u]).mean() for d in data.values()])
+        err = np.mean([d["error"][u].mean() for d in data.values()])
+        tw = np.mean([d["weight"][u, d["near"][u]].mean() for d in data.values()])
+        th = np.mean([d["heads"][u, d["near"][u]].mean() for d in data.values()])
         print(f"{t:5d}  " + "".join(f"{x:6.3f} ({y:5.3f})  " for x, y in zip(w, h, strict=True))
               + f"{tw:6.3f} ({th:5.3f})  {ew:6.2f} / {eh:5.2f}  {err:8.1f}")
     print("cell  " + "".join(f"{n:>8s}" for n in names) + f"  (weight share {a}-{b})"
