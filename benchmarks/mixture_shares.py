@@ -89,8 +89,8 @@ def cell_arrays(cells: Path, protocol: str, method: str, seed: int,
     heads /= heads.sum(axis=1, keepdims=True)
     segments = getattr(dynamics, "segments", None)
     clips = get_protocol(protocol).train
-    takes = ([clips[s.sequence].name for s in segments] if segments is not None
-             else ["all"] * k)
+    takes = ([clips[s.sequence].name for s in segments]
+             if segments is not None and len(segments) == k else ["all"] * k)
     with CaptureBundle.open(cells / f"{protocol}-s{seed}-bundle") as bundle:
         poses = true_poses(bundle.truth, dynamics.spec)
     return {"weight": w, "heads": heads, "space": space, "log_l": log_l,

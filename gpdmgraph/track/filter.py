@@ -139,16 +139,24 @@ class FilterSettings:
     its new particles' weights, so that one space's lucky frame does not empty the others and
     a space that fits better later can take the weight back. Off (the default) resamples all
     particles together, systematically, as before. A model with one space is tracked as
-    without it (to the bit)."""
+    without it (to the bit). Paired on Table 3's saved cells (10 cells x 2 filter seeds, this
+    minus off; ``benchmarks/mixture_compare.py``): graph walking -1.1 mm [-2.0, -0.2], jogging
+    -2.9 [-6.1, +0.2], gesture -3.8 [-19.6, +11.2]; but switching walking +0.4 [-0.4, +1.1],
+    jogging +6.9 [+0.4, +14.9] (failed 1 -> 7 of 20), gesture +29.6 [-0.8, +61.2]: the
+    switching GPDM's uniform jumps, not the likelihood, then set its spaces' counts, and its
+    particles spread over every space. So it stays off."""
     mixture_floor: float = 0.0
     """With ``mixture_resampling``: 0 keeps each space's particle count (only jumps move
     particles between spaces); > 0 gives each space particles in proportion to its mixture
     weight, but at least this share of ``particles`` to every plausible space (see
-    ``mixture_within``), the weights correcting for the extra particles."""
+    ``mixture_within``), the weights correcting for the extra particles. 0.05, paired as
+    above: graph walking -1.0 [-1.9, -0.2], jogging +0.1 [-3.7, +4.7], gesture +5.0 [-15.9,
+    +26.4]; switching -0.1 [-0.7, +0.5], +0.9 [-2.9, +4.6], -1.2 [-41.4, +38.9]."""
     mixture_within: float = 0.0
     """With ``mixture_floor`` > 0: only spaces whose best particle's log-likelihood this frame
     is within this many log units of the best particle's get the floor; 0 gives it to every
-    space that has particles."""
+    space that has particles. 5 with a floor of 0.05: jogging graph +2.3 [-2.0, +7.4]
+    against off."""
     mixture_switch: float = 0.0
     """With ``mixture_resampling``: the share of every space's mixture weight that is spread
     evenly over the spaces with particles at each resampling, a Markov switch on the mixture
@@ -157,7 +165,10 @@ class FilterSettings:
     frames takes the weight back within a few frames once it fits better (by the product of
     the per-frame likelihoods alone, jogging's take 015 kept 0.000-0.003 of the weight in
     frames 55-69 while its particles fit frames 58-63 best). 0 carries the weights as they
-    are."""
+    are. 0.05 with the counts kept (``benchmarks/mixture_shares.py``): in jogging's first
+    flight 015 takes 0.25-0.55 of the weight at frames 60-64 and frames 55-69 cost 57.9 mm
+    (off 67.1, one GPDM 51.8; better in 10 of 10 cells), but the whole run only -2.7 [-5.5,
+    +0.2] (graph) and +5.2 [+0.6, +10.1] (switching, failed 1 -> 8 of 20)."""
     likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
     """Weights and sample counts of the edge + silhouette likelihood."""
     observe: ObserveSettings = field(default_factory=ObserveSettings)
