@@ -52,11 +52,15 @@ def _read(padded, x, y):
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start, occ_index, near):
+def _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start, occ_index, near,
+          xs, ys, hidden):
     """Mean (1 - edge)^2 over the visible points on pose p's cones' two long sides.
 
     ``near`` (4,) is scratch space for the occluders of one cone that are nearer the camera
-    (only those can hide its points)."""
+    (only those can hide its points); ``xs``, ``ys`` and ``hidden`` (2 k,) for one cone's
+    points: they are placed, then tested against each nearer occluder, in loops without
+    branches (vector registers), and last read off the edge map in order. The tests are the
+    same comparisons, so the same points count, and the sum runs in the same order."""
     one = F32(1.0)
     half_f = F32(0.5)
     total = 0.0
@@ -77,25 +81,27 @@ def _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start, occ_i
                 t = t_edge[i]
                 along = ln * t
                 across = (start_r + dr * t) * s
-                x = sx + along * ux - across * uy
-                y = sy + along * uy + across * ux
-                hidden = False
-                for j in range(n_near):
-                    o = near[j]
-                    ox, oy = axis[p, o, 0], axis[p, o, 1]
-                    dx = x - start[p, o, 0]
-                    dy = y - start[p, o, 1]
-                    a = dx * ox + dy * oy
-                    half = half_f * length[p, o]
-                    if abs(a - half) <= half:
-                        slope = (r1[p, o] - r0[p, o]) / length[p, o]
-                        if abs(dx * oy - dy * ox) <= a * slope + r0[p, o]:
-                            hidden = True
-                            break
-                if not hidden:
-                    miss = one - _read(edges, x, y)
-                    total += miss * miss
-                    count += 1.0
+                xs[side * k + i] = sx + along * ux - across * uy
+                ys[side * k + i] = sy + along * uy + across * ux
+        m = 2 * k
+        hidden[:m] = False
+        for j in range(n_near):
+            o = near[j]
+            ox, oy = axis[p, o, 0], axis[p, o, 1]
+            ox0, oy0 = start[p, o, 0], start[p, o, 1]
+            half = half_f * length[p, o]
+            slope = (r1[p, o] - r0[p, o]) / length[p, o]
+            r0o = r0[p, o]
+            for i in range(m):
+                dx = xs[i] - ox0
+                dy = ys[i] - oy0
+                a = dx * ox + dy * oy
+                hidden[i] |= (abs(a - half) <= half) & (abs(dx * oy - dy * ox) <= a * slope + r0o)
+        for i in range(m):
+            if not hidden[i]:
+                miss = one - _read(edges, xs[i], ys[i])
+                total += miss * miss
+                count += 1.0
     return total / max(count, 1.0)
 
 
@@ -192,10 +198,13 @@ def cone_costs(start, end, axis, length, r0, r1, depth, hands, edges, fg_soft, f
     margin = np.empty(qx.shape[0], np.float32)
     near = np.empty(4, np.int64)
     values = np.empty(t_fill.shape[0], np.float32)
+    xs = np.empty(2 * t_edge.shape[0], np.float32)
+    ys = np.empty(2 * t_edge.shape[0], np.float32)
+    hidden = np.empty(2 * t_edge.shape[0], np.bool_)
     occ_start, occ_index = _OCC_START, _OCC_INDEX
     for p in range(n_poses):
         out[p, 0] = _edge(p, start, axis, length, r0, r1, depth, edges, t_edge, occ_start,
-                          occ_index, near)
+                          occ_index, near, xs, ys, hidden)
         out[p, 1] = _outside(p, start, axis, length, r0, r1, fg_soft, t_fill, s_fill, values)
         out[p, 2] = _uncovered(p, start, axis, length, r0, r1, hands, qx, qy, half, margin)
         out[p, 3] = _ground(p, end, floor_px, cap)
