@@ -168,7 +168,11 @@ class FilterSettings:
     are. 0.05 with the counts kept (``benchmarks/mixture_shares.py``): in jogging's first
     flight 015 takes 0.25-0.55 of the weight at frames 60-64 and frames 55-69 cost 57.9 mm
     (off 67.1, one GPDM 51.8; better in 10 of 10 cells), but the whole run only -2.7 [-5.5,
-    +0.2] (graph) and +5.2 [+0.6, +10.1] (switching, failed 1 -> 8 of 20)."""
+    +0.2] (graph) and +5.2 [+0.6, +10.1] (switching, failed 1 -> 8 of 20). 0.05 with
+    ``mixture_floor=0.02``: graph walking -1.9 [-2.9, -0.8], jogging -2.4 [-5.9, +0.8],
+    gesture -55.0 [-83.8, -28.1]; switching walking -0.9 [-1.6, -0.1], gesture -36.5 [-61.9,
+    -16.8], but jogging +5.3 [+0.1, +11.1] (failed 1 -> 5 of 20); the table is in
+    ``benchmarks/mixture_compare.py``."""
     likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
     """Weights and sample counts of the edge + silhouette likelihood."""
     observe: ObserveSettings = field(default_factory=ObserveSettings)
