@@ -86,26 +86,27 @@ def _until(condition, timeout_s: float = 25.0) -> bool:
     return condition()
 
 
-def _drag_along(page, track, start: float, end: float) -> None:
-    """Press on ``track`` at fraction ``start`` of its width, drag to ``end`` and release."""
-    box = track.bounding_box()
+def _drag_slider(page, thumb, start: float, end: float, timeout_s: float = 20.0) -> dict:
+    """Drag a slider as a person does who watches it: press on its track at fraction ``start``
+    of its width and wait for the thumb to jump there, move to ``end`` and wait for the thumb
+    to follow, then release. Returns what the slider read at each step (and what lay under the
+    press), for the message of a failing test."""
+    def value() -> str | None:
+        return thumb.get_attribute("aria-valuenow")
+    box = thumb.locator("xpath=..").bounding_box()
+    x0, x1 = (box["x"] + f * box["width"] for f in (start, end))
     y = box["y"] + box["height"] / 2
-    page.mouse.move(box["x"] + start * box["width"], y)
+    seen = {"before": value(), "under the press": page.evaluate(
+        "([x, y]) => document.elementFromPoint(x, y)?.outerHTML.slice(0, 120)", [x0, y])}
+    page.mouse.move(x0, y)
     page.mouse.down()
-    page.mouse.move(box["x"] + end * box["width"], y, steps=8)
+    _until(lambda: value() != seen["before"], timeout_s)
+    seen["pressed"] = value()
+    page.mouse.move(x1, y, steps=8)
+    _until(lambda: value() != seen["pressed"], timeout_s)
+    seen["moved"] = value()
     page.mouse.up()
-
-
-def _tab_session(server, other):
-    """The server's session of the one tab that is not ``other``'s, or None while there is not
-    exactly one (after a reconnect the tab has a new session and the old one is gone)."""
-    found = [session for session in server.sessions.values() if session is not other]
-    return found[0] if len(found) == 1 else None
-
-
-def _frame_of_tab(server, other) -> int | None:
-    session = _tab_session(server, other)
-    return None if session is None else session.scene.frame
+    return seen
 
 
 def _screen_point(session, point: np.ndarray, width: int, height: int) -> tuple[float, float]:
@@ -227,25 +228,13 @@ def test_the_demo_in_two_tabs_compared_linked_then_restart(demo_data, tmp_path: 
             assert _until(lambda: "frame=21" in page.url), page.url
 
             # drag the frame slider itself: press on its track near the end, drag to a third
-            # and release. On a loaded machine the software-WebGL client sometimes reconnects
-            # (its WebGL notice comes back and the server opens a new session for the tab,
-            # restored from the address at frame 21) and drops a drag that lands meanwhile:
-            # then follow the tab's new session and drag once more
+            # and release, as a person does who watches the thumb (on a loaded machine the
+            # software-WebGL client takes seconds to draw the thumb where the mouse went)
             thumb = page.get_by_role("slider").first
-            client_values = []
-            for _ in range(3):
-                _until(lambda: thumb.get_attribute("aria-valuenow")
-                       == str(_frame_of_tab(server, theirs)), 10.0)
-                thumb.scroll_into_view_if_needed()
-                _drag_along(page, thumb.locator("xpath=.."), 0.9, 1 / 3)
-                if _until(lambda: 5 <= (_frame_of_tab(server, theirs) or -1) <= 14, 10.0):
-                    break
-                client_values.append(thumb.get_attribute("aria-valuenow"))
-            assert _until(lambda: _tab_session(server, theirs) is not None)
-            mine = _tab_session(server, theirs)
-            assert 5 <= mine.scene.frame <= 14, (
-                f"the slider moved to {mine.scene.frame} (the browser's slider read "
-                f"{client_values}; sessions {sorted(server.sessions)}; console: "
+            seen = _drag_slider(page, thumb, 0.9, 1 / 3)
+            assert _until(lambda: 5 <= mine.scene.frame <= 14), (
+                f"the slider moved to {mine.scene.frame} (the browser's slider read {seen}; "
+                f"sessions {sorted(server.sessions)}; console: "
                 f"{[line for line in console if 'onnect' in line]})")
             _wait_text(page, f"{mine.scene.frame} / 29")
             other.close()
