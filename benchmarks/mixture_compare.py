@@ -11,7 +11,8 @@ RESULTS PROTOCOL METHOD --seeds 0 1 2 3 4 5 6 7 8 9 --repeats 2 [--filter ...]``
 defaults; the saved cells re-track to the bit), paired over the 20 runs, mean [95 % interval],
 mm; failed = runs with a frame > 150 mm, of 20. ``keep``: ``mixture_resampling=1`` (each space
 keeps its count); ``f05``: and ``mixture_floor=0.05``; ``keepsw05``: keep and
-``mixture_switch=0.05``; ``f02sw05``: ``mixture_floor=0.02 mixture_switch=0.05``.
+``mixture_switch=0.05``; ``f02sw05``: ``mixture_floor=0.02 mixture_switch=0.05``; ``f02sw02``:
+``mixture_floor=0.02 mixture_switch=0.02``.
 
   protocol graph - base          switching - base       graph - switching    graph - GPDM
   base:
@@ -34,11 +35,18 @@ keeps its count); ``f05``: and ``mixture_floor=0.05``; ``keepsw05``: keep and
   walking  -1.9 [-2.9, -0.8]      -0.9 [-1.6, -0.1]      +0.7 [+0.1, +1.3] -6.1 [-7.7, -4.5]
   jogging  -2.4 [-5.9, +0.8] (2) +5.3 [+0.1, +11.1] (5) -4.6 [-9.7, +0.4] -0.5 [-5.9, +4.9]
   gesture  -55.0 [-83.8, -28.1]   -36.5 [-61.9, -16.8]   +4.7 [-13.1, +22.4] +8.1 [-6.2, +22.8]
+  f02sw02:
+  walking  -0.8 [-1.7, +0.1]      -0.2 [-0.9, +0.4]      +1.1 [+0.5, +1.8] -5.0 [-6.6, -3.5]
+  jogging  +1.5 [-3.1, +6.5] (7) +2.4 [-1.7, +6.5] (3) +2.0 [-2.9, +7.7] +3.3 [-2.6, +9.8]
+  gesture  -49.1 [-70.6, -29.4]   -18.1 [-52.1, +14.6]   -7.9 [-34.4, +10.8] +14.0 [-2.0, +28.9]
 
 (graph - GPDM against the one GPDM at the defaults, which mixture resampling leaves to the bit;
-every gesture run failed, in every row.) The weight switch is what helps the graph; kept counts
-cost the switching GPDM on jogging, whose uniform jumps then spread its particles over all
-spaces, and the weight switch costs it there too (failed 1 -> 5-8).
+every gesture run failed, in every row.) A floor and a weight switch together help the graph on
+gesture in both (-55.0 and -49.1 mm) and on walking; on jogging the graph's gain does not hold
+(-2.4 with a switch of 0.05, +1.5 and failed 3 -> 7 with 0.02: jogging's failures, the depth
+drift of the speed scale, come and go with any change). Kept counts cost the switching GPDM on
+jogging, whose uniform jumps then spread its particles over all spaces, and the weight switch
+costs it there too (failed 1 -> 5-8 at 0.05).
 """
 
 from __future__ import annotations

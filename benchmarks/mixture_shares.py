@@ -15,6 +15,16 @@ weight and by head count (1 / sum of squared shares), and the error; when tracki
 take's evidence: the log of its particles' mean likelihood (as if its particles were weighted
 alike), less the best take's (0 = the best). Then per cell: the take shares and the truth's
 space's weight over those frames and the whole run, the errors, the effective spaces.
+
+Measured on 2026-12-21 (/work/t2/results, jogging graph, 10 cells, frames 55-69, the first
+flight): at the defaults (``--saved``) 99.3-99.7 % of the weight is in jog_014 at frames 55-59
+and none in jog_015 in any frame; 67.1 mm (one GPDM 51.8, switching 62.2). With the counts kept
+(``--filter mixture_resampling=1``) the heads stay 38 / 30 / 32 % over the takes but the
+weight does not move (015 0.000-0.003), 65.1 mm: each take's evidence puts 015 best or within
+0.2 log units at frames 58-63 and 014 1-2 units behind, too little a frame to undo the product
+of the frames before. So the collapse is the likelihood's, not resampling's variance. With
+``mixture_switch=0.05`` too, 015 takes 0.25-0.55 of the weight at frames 60-64 and frames
+55-69 cost 57.9 mm, better than the defaults in 10 of 10 cells (whole runs 53.0 against 56.4).
 """
 
 from __future__ import annotations
