@@ -82,3 +82,26 @@ def test_root_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, 
     assert main(["track", str(bundle), "--method", "truth", "--speed-noise", "-1",
                  "--out", str(tmp_path / "bad")]) == 2
     assert "--speed-noise" in capsys.readouterr().err
+
+
+def test_mixture_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, capsys):
+    from gpdmgraph.track.filter import FilterSettings
+    from gpdmgraph.track.run import TrackingRun
+
+    out = tmp_path / "mixed"
+    assert main(["track", str(bundle), "--method", "truth", "--particles", "50", "--mixture",
+                 "--mixture-floor", "0.02", "--mixture-switch", "0.05", "--out", str(out)]) == 0
+    settings = FilterSettings.from_dict(TrackingRun.load(str(out) + ".run.npz")
+                                        .header["settings"])
+    assert (settings.mixture_resampling, settings.mixture_floor,
+            settings.mixture_switch) == (True, 0.02, 0.05)
+    default = FilterSettings()
+    assert (default.mixture_resampling, default.mixture_floor,
+            default.mixture_switch) == (False, 0.0, 0.0)
+    capsys.readouterr()
+    assert main(["track", str(bundle), "--method", "truth", "--mixture-switch", "0.05",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "need --mixture" in capsys.readouterr().err
+    assert main(["track", str(bundle), "--method", "truth", "--mixture", "--mixture-floor",
+                 "1.5", "--out", str(tmp_path / "bad")]) == 2
+    assert "--mixture-floor" in capsys.readouterr().err

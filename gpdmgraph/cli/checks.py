@@ -59,6 +59,8 @@ RULES: dict[str, Callable[[Any, str], Any]] = {
     "speed_reversion": Number(0.0, 1.0),
     "ground_noise": Number(0.0, 1000.0),
     "relocate_share": Number(0.0, 1.0),
+    "mixture_floor": Number(0.0, 1.0),
+    "mixture_switch": Number(0.0, 1.0),
 }
 """Option name (argparse ``dest``) -> check of its value."""
 

@@ -58,6 +58,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                           f"(default {defaults.relocate_share}; 0: off)")
     parser.add_argument("--relocate-always", action="store_true",
                         help="relocate that share every frame, also while the body is tracked")
+    parser.add_argument("--mixture", action="store_true",
+                        help="resample the particles of each latent space on their own and "
+                             "carry each space's weight (mixture tracking, Vermaak, Doucet and "
+                             "Perez 2003), so that the weight does not collapse into one space "
+                             "for good; a one-GPDM model tracks as without it. Measured on "
+                             "Table 3's cells with --mixture-floor 0.02 --mixture-switch 0.05: "
+                             "the graph 1.9 mm better on walking, 2.4 on jogging, 55 on gesture "
+                             "(README, Tracking); off by default, as it costs the switching "
+                             "GPDM on jogging")
+    parser.add_argument("--mixture-floor", type=float, default=defaults.mixture_floor,
+                        metavar="S", help="with --mixture: each space's particles follow its "
+                                          "weight but are at least this share of all "
+                                          f"(default {defaults.mixture_floor}: each space "
+                                          "keeps its count)")
+    parser.add_argument("--mixture-switch", type=float, default=defaults.mixture_switch,
+                        metavar="S", help="with --mixture: the share of every space's weight "
+                                          "spread evenly over the spaces at each resampling, "
+                                          "so a space that lost for a while can win it back "
+                                          f"(default {defaults.mixture_switch})")
     parser.add_argument("--no-height-calibration", action="store_true",
                         help="keep the model's own floor level instead of matching its lowest "
                              "ankle to the initial pose's")
@@ -78,12 +97,17 @@ def run(args: argparse.Namespace) -> dict:
                         ("--relocate-share", args.relocate_share)):
         if not value >= 0:
             raise InputError(f"{flag} must be a number >= 0, got {value}")
+    if not args.mixture and (args.mixture_floor or args.mixture_switch):
+        raise InputError("--mixture-floor and --mixture-switch need --mixture")
     settings = FilterSettings(particles=args.particles, annealing_layers=args.annealing,
                               speed_noise=args.speed_noise, init_speed_spread=args.speed_spread,
                               speed_reversion=args.speed_reversion,
                               ground_noise_mm=args.ground_noise,
                               relocate_share=args.relocate_share,
                               relocate_adaptive=not args.relocate_always,
+                              mixture_resampling=args.mixture,
+                              mixture_floor=args.mixture_floor,
+                              mixture_switch=args.mixture_switch,
                               calibrate_height=not args.no_height_calibration)
     initial = InitialPose.load(args.init_pose) if args.init_pose else None
     with CaptureBundle.open(args.bundle) as bundle:
