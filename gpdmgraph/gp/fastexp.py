@@ -29,6 +29,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+from gpdmgraph.fused import fma
+
 
 def _from_bits(word: int) -> float:
     return struct.unpack("<d", struct.pack("<Q", word))[0]
@@ -77,18 +79,6 @@ it is redone by the C library (the block's inputs are kept, so the output may be
 
 
 @intrinsic
-def _fma(typingctx, a, b, c):
-    """a * b + c rounded once (LLVM's ``llvm.fma``: the CPU's fused multiply-add)."""
-    if not all(t == types.float64 for t in (a, b, c)):
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-
-    return types.float64(types.float64, types.float64, types.float64), codegen
-
-
-@intrinsic
 def _bits(typingctx, x):
     """The bits of the double x as an int64."""
     if x != types.float64:
@@ -133,7 +123,7 @@ def _exp_kernel(x, out, tails, scale_bits):
         for j in range(count):
             xi = x_block[j]
             keep[j] = xi
-            k = _bits(_fma(xi, INV_LN2_N, SHIFT)) & 127
+            k = _bits(fma(xi, INV_LN2_N, SHIFT)) & 127
             tail_of[j] = tails[k]
             bits_of[j] = scale_bits[k]
         special = 0
@@ -141,17 +131,17 @@ def _exp_kernel(x, out, tails, scale_bits):
             xi = keep[j]
             top = ((_bits(xi) >> 52) & 0x7FF) - 0x3C9
             special |= top >= 0x3F  # |x| >= 512, inf, NaN
-            kd = _fma(xi, INV_LN2_N, SHIFT)
+            kd = fma(xi, INV_LN2_N, SHIFT)
             ki = _bits(kd)
             kd = kd - SHIFT
-            r = _fma(kd, NEG_LN2_HI_N, xi)
-            r = _fma(kd, NEG_LN2_LO_N, r)
+            r = fma(kd, NEG_LN2_HI_N, xi)
+            r = fma(kd, NEG_LN2_LO_N, r)
             scale = _double(bits_of[j] + (ki << 45))
             r2 = r * r
-            tmp = _fma(r2, _fma(r, C3, C2), tail_of[j] + r)
-            tmp = _fma(r2 * r2, _fma(r, C5, C4), tmp)
+            tmp = fma(r2, fma(r, C3, C2), tail_of[j] + r)
+            tmp = fma(r2 * r2, fma(r, C5, C4), tmp)
             # |x| < 2^-54 (top < 0): glibc returns 1 + x (the mapping kernel's diagonal, 0).
-            out_block[j] = 1.0 + xi if top < 0 else _fma(scale, tmp, scale)
+            out_block[j] = 1.0 + xi if top < 0 else fma(scale, tmp, scale)
         if special:
             for j in range(count):
                 if ((_bits(keep[j]) >> 52) & 0x7FF) - 0x3C9 >= 0x3F:

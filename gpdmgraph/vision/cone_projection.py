@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba import types
-from numba.extending import intrinsic
 
+from gpdmgraph.fused import fma
 from gpdmgraph.vision.body import (
     CONE_MARKERS,
     ELBOWS,
@@ -107,18 +106,6 @@ def project_cone_arrays(cam, torso_widths, focal_radii, focal, hand_fraction, k0
             hands[p, h, 0], hands[p, h, 1] = _pixel(tx, ty, tz, k00, k02, k11, k12)
 
 
-@intrinsic
-def _fma32(typingctx, a, b, c):
-    """a * b + c in float32, rounded once (LLVM's ``llvm.fma``)."""
-    if not all(t == types.float32 for t in (a, b, c)):
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-
-    return types.float32(types.float32, types.float32, types.float32), codegen
-
-
 @numba.njit("void(f4[:, :, ::1], f4[:, ::1], f4[::1], f4[:, :, ::1])", cache=True,
             nogil=True)
 def _camera_points_kernel(points, RT, t, out):
@@ -129,10 +116,10 @@ def _camera_points_kernel(points, RT, t, out):
         for m in range(points.shape[1]):
             x0, x1, x2 = points[p, m, 0], points[p, m, 1], points[p, m, 2]
             for j in range(3):
-                acc = _fma32(x0, RT[0, j], zero)
-                acc = _fma32(x1, RT[1, j], acc)
-                acc = _fma32(x2, RT[2, j], acc)
-                out[p, m, j] = _fma32(acc, one, zero) + t[j]
+                acc = fma(x0, RT[0, j], zero)
+                acc = fma(x1, RT[1, j], acc)
+                acc = fma(x2, RT[2, j], acc)
+                out[p, m, j] = fma(acc, one, zero) + t[j]
 
 
 def _numpy_camera_points(points: np.ndarray, RT: np.ndarray, t: np.ndarray) -> np.ndarray:
