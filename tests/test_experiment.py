@@ -40,3 +40,31 @@ def test_cell_runs_on_a_dask_cluster_and_resumes(cluster, tmp_path):
     assert rows and rows[0]["root_error_mm"] == pytest.approx(result["root_error_mm"])
     split = f"{result['root_error_mm']:.1f} / {result['pose_error_mm']:.1f}"
     assert f"| walking | {split} | — | — |" in markdown
+
+
+def test_a_results_folder_holds_one_filters_runs(tmp_path, capsys):
+    """A cell tracked with the default filter is not read back for a mixture run (nor the
+    other way round): the command says which file and asks for another folder."""
+    from gpdmgraph.cli import main
+    from gpdmgraph.errors import InputError
+    from gpdmgraph.experiments.tracking import filter_settings, run_cell
+
+    cell = Cell("walking", 0)
+    [plain] = run_cell(cell, tmp_path, particles=30, methods=("gpdm",))
+    assert plain["filter"] == {"particles": 30, "mixture_resampling": False,
+                               "mixture_floor": 0.0, "mixture_switch": 0.0}
+    assert run_cell(cell, tmp_path, particles=30, methods=("gpdm",)) == [plain]
+    with pytest.raises(InputError, match="walking-gpdm-s0.json"):
+        run_cell(cell, tmp_path, particles=30, methods=("gpdm",), mixture=(0.02, 0.05))
+    with pytest.raises(InputError, match="tracked with"):
+        run_cell(cell, tmp_path, particles=40, methods=("gpdm",))
+    settings = filter_settings(30, (0.02, 0.05))
+    assert (settings.mixture_resampling, settings.mixture_floor,
+            settings.mixture_switch) == (True, 0.02, 0.05)
+    assert main(["experiment", "tracking", "--mixture", "0.02", "1.5", "--seeds", "1",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "--mixture" in capsys.readouterr().err
+    assert main(["experiment", "tracking", "--mixture", "0.02", "0.05", "--seeds", "1",
+                 "--protocols", "walking", "--methods", "gpdm", "--particles", "30",
+                 "--out", str(tmp_path)]) == 2
+    assert "another --out" in capsys.readouterr().err

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable
 
 from gpdmgraph.cli.output import add_json_flag
+from gpdmgraph.errors import InputError
 from gpdmgraph.experiments import tracking
 from gpdmgraph.experiments.reconstruction import PROTOCOLS, run_experiment
 
@@ -72,6 +73,11 @@ def add_tracking_arguments(parser: argparse.ArgumentParser) -> None:
                              "generalisation ones walking_across_takes, gesture_new_moves)")
     parser.add_argument("--methods", nargs="+", choices=tracking.METHODS,
                         default=list(tracking.METHODS), help="methods (default all three)")
+    parser.add_argument("--mixture", nargs=2, type=float, metavar=("FLOOR", "SWITCH"),
+                        help="track every method with mixture resampling (gpdmgraph track "
+                             "--mixture --mixture-floor FLOOR --mixture-switch SWITCH; the "
+                             "README measured 0.02 0.05); default: off. A results folder "
+                             "holds one filter's runs")
     parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
                         help="results folder; finished results there are not recomputed")
     parser.add_argument("--workers", type=int,
@@ -89,6 +95,9 @@ def run_tracking(args: argparse.Namespace) -> dict:
 
     from gpdmgraph.cli.output import progress_callback
 
+    mixture = tuple(args.mixture) if args.mixture else None
+    if mixture is not None and not all(0.0 <= v <= 1.0 for v in mixture):
+        raise InputError(f"--mixture FLOOR SWITCH must lie in [0, 1], got {args.mixture}")
     start = time.perf_counter()
     todo = tracking.cells(args.protocols, args.seeds)
     update, close = progress_callback(len(todo) * len(args.methods), "runs")
@@ -96,7 +105,8 @@ def run_tracking(args: argparse.Namespace) -> dict:
     try:
         tracking.run_cells(todo, args.out, args.particles, args.methods, args.workers,
                            args.scheduler,
-                           on_done=lambda r: (finished.append(r), update(len(finished))))
+                           on_done=lambda r: (finished.append(r), update(len(finished))),
+                           mixture=mixture)
     finally:
         close()
     result = tracking.report(args.out)

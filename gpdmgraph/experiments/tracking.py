@@ -26,6 +26,7 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
+from gpdmgraph.errors import InputError
 from gpdmgraph.experiments import statistics
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import evaluate_run
@@ -78,19 +79,50 @@ def train_model(protocol: str, method: str, seed: int = 0):
                        "gpdm" if method == "gpdm" else "graph", SegmentSettings(seed=seed))
 
 
+def filter_settings(particles: int = 1000,
+                    mixture: tuple[float, float] | None = None) -> FilterSettings:
+    """The filter every method of the experiment tracks with: the defaults at ``particles``,
+    or with mixture resampling at ``mixture`` = (floor, switch)."""
+    if mixture is None:
+        return FilterSettings(particles=particles)
+    floor, switch = mixture
+    return FilterSettings(particles=particles, mixture_resampling=True, mixture_floor=floor,
+                          mixture_switch=switch)
+
+
+def _filter_key(settings: FilterSettings) -> dict[str, Any]:
+    """What a result records of the filter it was tracked with (and a cached one must match)."""
+    return {"particles": settings.particles, "mixture_resampling": settings.mixture_resampling,
+            "mixture_floor": settings.mixture_floor, "mixture_switch": settings.mixture_switch}
+
+
+def _cached(path: Path, settings: FilterSettings) -> dict[str, Any]:
+    """A finished result, if it was tracked with ``settings`` (results written before the key
+    existed were tracked with the default filter at their particle count)."""
+    result = json.loads(path.read_text())
+    made = result.get("filter", _filter_key(FilterSettings(particles=result["particles"])))
+    if made != _filter_key(settings):
+        raise InputError(f"{path}: this result was tracked with {made}, not with "
+                         f"{_filter_key(settings)}; give the experiment another --out")
+    return result
+
+
 def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
-             methods: Sequence[str] = METHODS) -> list[dict[str, Any]]:
-    """Render, train, track and evaluate one cell for each method; write and return the results
-    (results already on disk are read, not recomputed)."""
+             methods: Sequence[str] = METHODS,
+             mixture: tuple[float, float] | None = None) -> list[dict[str, Any]]:
+    """Render, train, track and evaluate one cell for each method with the filter of
+    :func:`filter_settings`; write and return the results (results already on disk are read,
+    not recomputed, and must have been tracked with the same filter)."""
     from gpdmgraph.graph.io import load_model, save_model
 
     out = Path(out_dir) / "cells"
     out.mkdir(parents=True, exist_ok=True)
+    settings = filter_settings(particles, mixture)
     results, models, bundle = {}, {}, None
     for method in methods:
         path = out / f"{cell.result_name(method)}.json"
         if path.is_file():
-            results[method] = json.loads(path.read_text())
+            results[method] = _cached(path, settings)
             continue
         kind = "gpdm" if method == "gpdm" else "graph"
         model_path = out / f"{cell.protocol}-{kind}-s{cell.seed}.gpdmgraph.npz"
@@ -108,12 +140,13 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
             if not (bundle / "camera.json").is_file():
                 render_motion(datasets.protocol(cell.protocol).test_motion(), bundle,
                               seed=cell.seed, spec=models[kind].spec)
-        run = track_bundle(bundle, model_path, method, FilterSettings(particles=particles),
-                           cell.seed, out / cell.result_name(method))
+        run = track_bundle(bundle, model_path, method, settings, cell.seed,
+                           out / cell.result_name(method))
         errors = evaluate_run(run)
         per_frame = np.asarray(errors["per_frame_mm"])
         result = {"protocol": cell.protocol, "method": method, "seed": cell.seed,
-                  "particles": particles, "frames": run.n_frames,
+                  "particles": particles, "filter": _filter_key(settings),
+                  "frames": run.n_frames,
                   "spaces": run.header["spaces"],
                   **{key: errors[key] for key in ("mean_error_mm", "root_error_mm",
                                                   "pose_error_mm", "median_error_mm")},
@@ -136,7 +169,8 @@ def _finished(cell: Cell, out_dir: str | Path, methods: Sequence[str]) -> bool:
 def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
               methods: Sequence[str] = METHODS, workers: int | None = None,
               scheduler: str | None = None,
-              on_done: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
+              on_done: Callable[[dict], None] | None = None,
+              mixture: tuple[float, float] | None = None) -> list[dict[str, Any]]:
     """Run cells on Dask: the cluster at ``scheduler``, or a ``LocalCluster`` of ``workers``
     single-threaded processes (default: one per core, at most one per cell). Finished cells
     are read from disk without starting a cluster."""
@@ -151,7 +185,7 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
     pending = []
     for cell in todo:
         if _finished(cell, out_dir, methods):
-            done(run_cell(cell, out_dir, particles, methods))
+            done(run_cell(cell, out_dir, particles, methods, mixture))
         else:
             pending.append(cell)
     if not pending:
@@ -167,7 +201,7 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
         with Client(scheduler if scheduler is not None else cluster) as client:
             token = uuid.uuid4().hex[:8]
             futures = [client.submit(run_cell, c, str(out_dir), particles, tuple(methods),
-                                     key=f"cell-{c.name}-{token}", pure=False)
+                                     mixture, key=f"cell-{c.name}-{token}", pure=False)
                        for c in pending]
             for future in as_completed(futures):
                 done(future.result())
