@@ -607,8 +607,8 @@ class ParticleFilter:
         floor's plausibility judged on ``log_likelihood`` (P,)) and their weights carried."""
         s, st = self.settings, self._state
         space = st["space"]
-        heads = np.bincount(space)
-        if not s.mixture_resampling or np.count_nonzero(heads) <= 1:
+        heads = np.bincount(space) if s.mixture_resampling else None
+        if heads is None or np.count_nonzero(heads) <= 1:
             self._select(systematic_resample(st["weights"], self.rng))
             return
         eligible = None
