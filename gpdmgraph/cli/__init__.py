@@ -13,9 +13,10 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from gpdmgraph import __version__
-from gpdmgraph.cli.checks import check_arguments, make_folders, remove_empty
+from gpdmgraph.cli.checks import OUTPUT_KINDS, check_arguments, make_folders, remove_empty
 from gpdmgraph.cli.output import emit
 from gpdmgraph.errors import InputError
 
@@ -87,6 +88,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         remove_empty(made)
         print(f"gpdmgraph {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:
+        remove_empty(made)
+        problem = output_problem(args, exc)
+        if problem is None:
+            raise
+        print(f"gpdmgraph {args.command}: error: {one_line(problem)}", file=sys.stderr)
+        return 2
     except BaseException:
         remove_empty(made)
         raise
@@ -94,6 +102,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gpdmgraph {args.command}: made folder {made[0]} for --out (it did not exist)",
               file=sys.stderr)
     return 0
+
+
+def output_problem(args: argparse.Namespace, exc: OSError) -> str | None:
+    """The one-line error of an OSError writing ``--out`` (a read-only or full disk, a folder
+    the system refuses to make), or None when the error is not about ``--out``'s folder."""
+    out = getattr(args, "out", None)
+    if not isinstance(out, str) or exc.filename is None:
+        return None
+    out_path, failed = Path(out).absolute(), Path(exc.filename).absolute()
+    if OUTPUT_KINDS.get(args.command) == "folder":
+        ours = failed == out_path or out_path in failed.parents
+    else:  # the file, or the temporary file beside it that is renamed to it
+        ours = failed.parent == out_path.parent
+    if not ours:
+        return None
+    return f"--out cannot be written: {failed}: {exc.strerror or exc}"
 
 
 def one_line(message: str) -> str:
