@@ -1,4 +1,5 @@
-"""Arguments several commands share: mocap files (or bundled short names), --fps, --frames."""
+"""Arguments several commands share: mocap files (or bundled short names), --fps, --frames,
+and run files."""
 
 from __future__ import annotations
 
@@ -6,8 +7,10 @@ import argparse
 from pathlib import Path
 
 from gpdmgraph import datasets
+from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.motion import parse_frames
+from gpdmgraph.track.run import TrackingRun, run_paths
 
 
 def add_mocap_options(parser: argparse.ArgumentParser, fps_default: float | None) -> None:
@@ -32,3 +35,16 @@ def load_mocap(arg: str, args: argparse.Namespace) -> Motion:
     if getattr(args, "fps", None) is not None:
         motion = motion.resample(args.fps)
     return parse_frames(getattr(args, "frames", None), motion)
+
+
+def load_run_file(arg: str) -> tuple[Path, TrackingRun]:
+    """(the ``.run.npz``, the run) of a RUN argument: either of a run's file names or its stem.
+
+    Another file that exists (a model, a capture's truth.npz) is refused by its own name: it is
+    not a run, rather than a file of another name that does not exist."""
+    path = Path(arg)
+    npz, _ = run_paths(path)
+    if not npz.is_file() and path.is_file():
+        raise InputError("is not a run file (a run is NAME.run.npz, written by 'gpdmgraph "
+                         "track', with NAME.run.json beside it)", path)
+    return npz, TrackingRun.load(npz)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from gpdmgraph.cli.common import load_run_file
 from gpdmgraph.cli.output import add_json_flag
 from gpdmgraph.track.evaluate import evaluate_run
-from gpdmgraph.track.run import TrackingRun
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,4 +20,4 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
-    return evaluate_run(TrackingRun.load(args.run), args.run)
+    return evaluate_run(load_run_file(args.run)[1], args.run)

@@ -33,14 +33,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> None:
     from app.pipeline import make_demo
     from app.server import AppServer
+    from gpdmgraph.cli.common import load_run_file
     from gpdmgraph.cli.output import progress_callback
 
     data = Path(args.data)
     check_data_folder(data)
-    runs = [Path(p) for p in args.runs]
-    for path in runs:
-        if not path.is_file():
-            raise InputError("run file does not exist", path)
+    runs = [load_run_file(p)[0] for p in args.runs]  # a run that cannot be read starts nothing
     check_serve_address(args.host, args.port)
     if not runs and not any(data.rglob("*.run.npz")):
         update, close = progress_callback(100, "making the demo")
