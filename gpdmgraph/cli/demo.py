@@ -5,16 +5,33 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from gpdmgraph import datasets
 from gpdmgraph.cli.output import add_json_flag, emit, progress_callback
+
+
+def clip_text(clip: datasets.Clip) -> str:
+    """A protocol's clip as the help says it: ``07_05 frames 139-258`` (or the whole take)."""
+    return clip.name if clip.frames is None else f"{clip.name} frames {clip.frames[0]}-" \
+        f"{clip.frames[1]}"
+
+
+def describe() -> str:
+    """The demo's description, from the walking protocol it runs (so it cannot go stale)."""
+    walking = datasets.protocol("walking")
+    train = [clip_text(c) for c in walking.train]
+    takes = ", ".join(train[:-1]) + " and " + train[-1] if len(train) > 1 else train[0]
+    return (f"The main job on the bundled data: learn a GPDM graph on the walking protocol's "
+            f"training takes ({takes}, CMU, at {walking.fps:g} Hz), render the monocular test "
+            f"capture of the held-back {clip_text(walking.test)}, track it with the "
+            "latent-space particle filter, print the 15-marker error, then open the browser app "
+            "on the run. What exists in DATA/demo is reused (the model and the capture as "
+            "first made; the run is tracked again).")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "demo", help="learn a GPDM graph on the bundled walk, track its video, open the app",
-        description="The main job on the bundled data: learn a GPDM graph on CMU 07_01 + 07_02 "
-                    "(60 Hz), render the monocular test capture of CMU 07_05 frames 1-150, track "
-                    "it with the latent-space particle filter, print the 15-marker error, then "
-                    "open the browser app on the run. What exists in DATA/demo is reused.")
+        description=describe())
     parser.add_argument("--data", default="gpdmgraph-data", metavar="DIR",
                         help="data folder of the app; the demo writes DIR/demo "
                              "(default ./gpdmgraph-data)")

@@ -1,0 +1,98 @@
+"""What a new user met on the command line (the review of 2026-12-21): an ``--out`` the system
+refuses to make, a model file given where a run is asked for, and help that named other takes
+than the demo uses. Each is one line on stderr with status 2 (or help that says what runs)."""
+
+from __future__ import annotations
+
+import io
+import threading
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+from app_fixtures import free_port
+
+from gpdmgraph.cli import build_parser, main
+
+LIMIT_S = 20.0
+
+
+def _run(argv: list[str]) -> tuple[int | str | None, str]:
+    """``main(argv)`` on a thread: (status, or None when it did not return in time; stderr)."""
+    err, result = io.StringIO(), {}
+
+    def target() -> None:
+        with redirect_stdout(io.StringIO()), redirect_stderr(err):
+            try:
+                result["status"] = main(argv)
+            except BaseException as exc:  # noqa: BLE001 - a traceback is the failure
+                result["status"] = f"raised {type(exc).__name__}: {exc}"
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(LIMIT_S)
+    return result.get("status"), err.getvalue()
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+@pytest.mark.parametrize("argv", [
+    ["experiment", "reconstruction", "--protocols", "walking", "--out", "/proc/gpdmgraph-x"],
+    ["experiment", "tracking", "--seeds", "1", "--out", "/proc/gpdmgraph-x"],
+    ["render", "07_05", "--frames", "1:3", "--out", "/proc/gpdmgraph-x"],
+], ids=["reconstruction", "tracking", "render"])
+def test_an_out_folder_the_system_refuses_is_one_line(argv: list[str]) -> None:
+    # /proc passes every permission check (root may write there) but no folder can be made in
+    # it, as on a read-only disk: the mkdir's OSError was a traceback
+    status, err = _run(argv)
+    lines = err.strip().splitlines()
+    assert status == 2 and len(lines) == 1, (status, err)
+    assert lines[0] == (f"gpdmgraph {argv[0]}: error: --out cannot be written: "
+                        "/proc/gpdmgraph-x: No such file or directory")
+
+
+@pytest.fixture()
+def not_a_run(tmp_path: Path) -> Path:
+    """A model-like .npz: a file that exists and is not a run."""
+    path = tmp_path / "walking.gpdmgraph.npz"
+    np.savez(path, header=np.array("{}"))
+    return path
+
+
+def test_evaluate_names_the_file_given_when_it_is_not_a_run(not_a_run: Path) -> None:
+    status, err = _run(["evaluate", str(not_a_run)])
+    assert status == 2, (status, err)
+    # it said "walking.gpdmgraph.run.npz: run file does not exist", a file never named
+    assert err.strip() == (f"gpdmgraph evaluate: error: {not_a_run}: is not a run file (a run "
+                           "is NAME.run.npz, written by 'gpdmgraph track', with NAME.run.json "
+                           "beside it)")
+
+
+def test_serve_starts_nothing_on_a_file_that_is_not_a_run(not_a_run: Path,
+                                                          tmp_path: Path) -> None:
+    # it started both servers and listed a run "walking.gpdmg" whose error named another file
+    status, err = _run(["serve", str(not_a_run), "--data", str(tmp_path / "data"), "--port",
+                        str(free_port())])
+    assert status == 2, (status, err)
+    assert err.strip().endswith(f"{not_a_run}: is not a run file (a run is NAME.run.npz, "
+                                "written by 'gpdmgraph track', with NAME.run.json beside it)")
+
+
+def test_serve_starts_nothing_on_a_damaged_run(tmp_path: Path) -> None:
+    run = tmp_path / "walk.run.npz"
+    run.write_bytes(b"PK\x03\x04 not a whole zip")
+    status, err = _run(["serve", str(run), "--data", str(tmp_path / "data"), "--port",
+                        str(free_port())])
+    assert status == 2, (status, err)
+    assert err.startswith(f"gpdmgraph serve: error: {run}: run file is truncated or corrupt")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_demo_help_names_the_takes_it_learns_and_tracks() -> None:
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices["demo"]
+    text = " ".join(sub.format_help().split())
+    # it said "learn ... on CMU 07_01 + 07_02, render ... CMU 07_05 frames 1-150" while the
+    # demo learns 07_05 frames 1-138 too and tracks frames 139-258 (README, protocol v2)
+    assert "(07_01, 07_02 and 07_05 frames 1-138, CMU, at 60 Hz)" in text
+    assert "test capture of the held-back 07_05 frames 139-258" in text
+    assert "1-150" not in text
