@@ -16,6 +16,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import av
+import cv2
 import numpy as np
 
 from app.colors import TRACKED_RGB, TRUTH_RGB
@@ -56,8 +57,10 @@ def overlay_path(data_dir: Path, run_id: str) -> Path:
 
 def overlay_video(run: RunData, video: VideoFrames, out_path: Path, truth: bool = True,
                   progress: Callable[[int], None] | None = None) -> Path:
-    """Write the video with the tracked body (orange) and, when asked and present, the truth
-    (green) drawn over every frame, as H.264 MP4 (written to a temporary file, then moved)."""
+    """Write the video with the tracked body (orange outlines) and, when asked and present,
+    the truth (green, filled) drawn over every frame as the Coach tab draws them, so neither
+    hides the other, with a legend and the frame number in the corner; H.264 MP4 (written to
+    a temporary file, then moved)."""
     reference = run.truth if run.truth is not None else run.arrays["estimate_markers"]
     body = BodyModel.from_markers(reference)
     out_path = Path(out_path)
@@ -72,15 +75,39 @@ def _write_overlay(tmp: Path, out_path: Path, video: VideoFrames, run: RunData, 
     camera = video.bundle.camera
     frames = min(run.n_frames, video.n_frames)
     with h264_writer(tmp, out_path, camera.fps, camera.width, camera.height) as write:
+        with_truth = truth and run.truth is not None
         for t in range(frames):
             image = video.image(t)[:, :, ::-1]
             bodies = []
-            if truth and run.truth is not None:
-                bodies.append((run.truth[t], TRUTH_RGB[::-1], 0.35))
-            bodies.append((run.arrays["estimate_markers"][t], TRACKED_RGB[::-1], 0.45))
-            write(draw_bodies(image, camera, body, bodies))
+            if with_truth:
+                bodies.append((run.truth[t], TRUTH_RGB[::-1], 0.5, 1))
+            bodies.append((run.arrays["estimate_markers"][t], TRACKED_RGB[::-1], 0.0, 2))
+            image = draw_bodies(image, camera, body, bodies)
+            write(draw_legend(image, run, t, with_truth))
             if progress is not None:
                 progress(t + 1)
+
+
+def draw_legend(image: np.ndarray, run: RunData, t: int, truth: bool) -> np.ndarray:
+    """``image`` (BGR) with a legend in its top-left corner on a dark band: the frame number
+    and what each colour is (a video sent to a coach has no page around it to say so)."""
+    rows = [(f"frame {t} / {run.n_frames - 1}", None, 0)]
+    if truth:
+        rows.append(("ground truth (filled)", TRUTH_RGB[::-1], -1))
+    rows.append((f"tracked: {run.id} ({run.header.get('method', '?')})", TRACKED_RGB[::-1], 2))
+    font, size, line = cv2.FONT_HERSHEY_SIMPLEX, 0.45, 18
+    width = max(cv2.getTextSize(text, font, size, 1)[0][0] for text, _, _ in rows) + 34
+    height = line * len(rows) + 8
+    out = image.copy()
+    band = out[4:4 + height, 4:4 + width]
+    band[:] = (0.35 * band).astype(band.dtype)
+    for i, (text, color, thickness) in enumerate(rows):
+        y = 4 + line * (i + 1)
+        if color is not None:
+            cv2.rectangle(out, (10, y - 11), (22, y + 1), color, thickness)
+        cv2.putText(out, text, (28 if color is not None else 10, y), font, size,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+    return out
 
 
 @contextmanager
