@@ -35,6 +35,19 @@ class _Params(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+def check_frame_range(value: str | None) -> str | None:
+    """A frame range ``A:B`` whose ends are in order and 1-based, refused before a job starts
+    (a job for ``5:2`` started and then failed saying the frames "are outside" the take)."""
+    if not value:
+        return value
+    first, _, last = value.partition(":")
+    if first and int(first) < 1:
+        raise ValueError(f"frames {value}: frames are counted from 1")
+    if first and last and int(first) > int(last):
+        raise ValueError(f"frames {value}: the first frame is after the last")
+    return value
+
+
 class RenderParams(_Params):
     """Render a monocular capture bundle (video, camera, background, truth) of a motion."""
 
@@ -44,11 +57,17 @@ class RenderParams(_Params):
     frames: str | None = Field(None, pattern=FRAMES_PATTERN, examples=["1:150"],
                                description="frame range A:B, 1-based and inclusive (all when "
                                            "empty)")
-    fps: float = Field(60.0, gt=0, le=240, description="frame rate of the video")
+    fps: float = Field(60.0, gt=0, le=240, allow_inf_nan=False,
+                       description="frame rate of the video")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="seed of the rendering noise")
     out: str | None = Field(None, description="bundle folder to write (empty: a free name "
                                               "under bundles/)")
     overwrite: bool = Field(False, description="replace an existing bundle of that name")
+
+    @field_validator("frames")
+    @classmethod
+    def _frames_in_order(cls, value: str | None) -> str | None:
+        return check_frame_range(value)
 
 
 class TrainParams(_Params):
@@ -61,10 +80,16 @@ class TrainParams(_Params):
     method: Literal["graph", "gpdm"] = Field("graph", description="graph of GPDMs, or one GPDM")
     frames: str | None = Field(None, pattern=FRAMES_PATTERN,
                                description="frame range A:B of every sequence (all when empty)")
-    fps: float = Field(60.0, gt=0, le=240, description="frame rate the mocap is resampled to")
+    fps: float = Field(60.0, gt=0, le=240, allow_inf_nan=False,
+                       description="frame rate the mocap is resampled to")
     out: str | None = Field(None, description=f"model file (*{MODEL_SUFFIX}) to write (empty: "
                                               "a free name under models/)")
     overwrite: bool = Field(False, description="replace an existing model file of that name")
+
+    @field_validator("frames")
+    @classmethod
+    def _frames_in_order(cls, value: str | None) -> str | None:
+        return check_frame_range(value)
 
     @field_validator("mocap", mode="before")
     @classmethod

@@ -1,0 +1,61 @@
+"""Job parameters a new user got wrong (the review of 2026-12-21) are refused before anything
+starts, by a message that says what is wrong: a NaN frame rate was told it should be "less than
+or equal to 240", and a reversed or 0-based frame range started a job that then failed saying
+the frames "are outside" the take."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from app_fixtures import HOST, PORT, make_state
+from fastapi.testclient import TestClient
+
+from app.api import create_app
+
+
+@pytest.fixture()
+def client(tmp_path: Path):
+    state = make_state(tmp_path)
+    with TestClient(create_app(state), base_url=f"http://{HOST}:{PORT}") as test_client:
+        test_client.app_state = state
+        yield test_client
+    state.jobs.shutdown()
+
+
+def _refused(client: TestClient, kind: str, params: dict) -> dict:
+    # json.dumps writes NaN and Infinity as a browser's or Python's client may send them
+    answer = client.post("/api/jobs", content=json.dumps({"kind": kind, "params": params}),
+                         headers={"content-type": "application/json"})
+    assert answer.status_code == 422, answer.text
+    assert client.get("/api/jobs").json() == []  # nothing started
+    (error,) = answer.json()["detail"]
+    return error
+
+
+@pytest.mark.parametrize("kind, params", [("render", {"mocap": "07_05"}),
+                                          ("train", {"mocap": ["07_01"]})])
+@pytest.mark.parametrize("fps", [float("nan"), float("inf")])
+def test_a_frame_rate_that_is_not_a_number_is_said_so(client, kind, params, fps) -> None:
+    error = _refused(client, kind, {**params, "fps": fps})
+    assert error["loc"] == ["body", "params", "fps"]
+    assert error["msg"] == "Input should be a finite number"
+
+
+@pytest.mark.parametrize("kind, params", [("render", {"mocap": "07_05"}),
+                                          ("train", {"mocap": ["07_01"]})])
+@pytest.mark.parametrize("frames, why", [("5:2", "the first frame is after the last"),
+                                         ("0:10", "frames are counted from 1")])
+def test_a_frame_range_out_of_order_starts_no_job(client, kind, params, frames, why) -> None:
+    error = _refused(client, kind, {**params, "frames": frames})
+    assert error["loc"] == ["body", "params", "frames"]
+    assert error["msg"] == f"Value error, frames {frames}: {why}"
+
+
+def test_open_ended_and_ordered_ranges_still_start(client) -> None:
+    for frames in ("2:5", "3:", ":4", "4:4"):
+        answer = client.post("/api/jobs", json={"kind": "render", "params": {
+            "mocap": "07_05", "frames": frames, "out": f"b/{frames.replace(':', '-')}"}})
+        assert answer.status_code == 202, answer.text
+        client.post(f"/api/jobs/{answer.json()['id']}/cancel")
