@@ -7,7 +7,8 @@ step-through shows them under the stage's name.
 * inter_transition: how many particles jumped, from which space to which;
 * intra_transition: how far the particles moved in latent space and on the ground;
 * mapping: the spread of the decoded poses (RMS distance of the particles' markers from their
-  mean pose).
+  mean pose);
+* a whole frame at once (:func:`explain_frame`): the stages run, the frame's ESS and jumps.
 """
 
 from __future__ import annotations
@@ -88,6 +89,21 @@ def explain_stage(stage: str, before, after) -> StageExplanation:
         out.lines = [f"decoded the latent points to poses: their markers spread {spread:.0f} mm "
                      "(RMS from the mean pose)",
                      f"a marker moved {moved:.0f} mm on average since the last mapping"]
+    return out
+
+
+def explain_frame(frame: int, stages: tuple[str, ...], ess_value: float, jumps: np.ndarray,
+                  particles: int) -> StageExplanation:
+    """What finishing frame ``frame`` did: the ``stages`` that ran, the ESS of the frame's
+    likelihood and how many particles jumped (``jumps``: the frame's K x K jump counts)."""
+    jumps = np.asarray(jumps)
+    moved = int(jumps.sum() - np.trace(jumps)) if jumps.ndim == 2 else 0
+    ran = "all five stages" if len(stages) == 5 else ", ".join(stages)
+    out = StageExplanation("frame", numbers={"ess": float(ess_value), "jumped": float(moved)})
+    out.lines = [f"ran {ran} of frame {frame}",
+                 f"the frame's edges and silhouette weighted the particles: ESS "
+                 f"{ess_value:.1f} of {particles}",
+                 f"{moved} of {particles} particles jumped to another latent space"]
     return out
 
 

@@ -15,10 +15,11 @@ import threading
 
 import numpy as np
 
-from app.explain import StageExplanation, explain_stage, jump_arrows
+from app.explain import StageExplanation, explain_frame, explain_stage, jump_arrows
 from app.runs import RunData
 from app.scene import SceneView
 from gpdmgraph.errors import InputError
+from gpdmgraph.track.filter import STAGES
 
 MAX_ARROWS = 300
 """At most this many jump arrows are drawn (the first particles that jumped)."""
@@ -152,8 +153,11 @@ class LiveStepper:
             first, frame = self.filter.stage, self.filter.frame
             record = self.filter.step()
             state = self.filter.state
+            explanation = explain_frame(frame, STAGES[first:], record.ess, record.jumps,
+                                        len(state.weights))
             self.last = self._info(frame, "mapping", float(record.stage_seconds[first:].sum()),
-                                   state)
+                                   state, explanation)
+            self.state = state  # the next stage's "before"
         self.scene.show_live(frame, state.space, state.z, state.weights, state.markers)
         return self.last
 

@@ -187,9 +187,12 @@ class FilterPanel:
             "**particles per space** " + ", ".join(f"{k}: {c}" for k, c in enumerate(counts))])
         if self.hist is not None:
             self.hist.data = weight_histogram(state.weights)
-        if self.ess_plot is not None and info["stage"] == "likelihood":
+        # the live ESS is the likelihood's, seen after that stage or after a whole frame
+        whole = info["explain"].stage == "frame"
+        if self.ess_plot is not None and (info["stage"] == "likelihood" or whole):
             x, ess_series, rule = self._ess_data
             if info["frame"] < len(self._live_ess):
-                self._live_ess[info["frame"]] = info["ess"]
+                self._live_ess[info["frame"]] = info["explain"].numbers["ess"] if whole \
+                    else info["ess"]
             self.ess_plot.data = (x, ess_series, rule, self._live_ess,
                                   cursor(self._live_ess, info["frame"]))

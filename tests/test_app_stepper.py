@@ -1,0 +1,71 @@
+"""The step-through's "Finish frame" says what the frame did (the review of 2026-12-21): it
+said "1000 particles around the start pose" under "live frame 2, stage mapping", the line meant
+for the filter's start, after the filter had tracked three frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import viser
+from app_fixtures import RUN_ID, make_data
+
+from app.gui import Gui
+from app.runs import Registry
+from app.scene import SceneView
+from app.stepper import LiveStepper
+from app.store import AnnotationStore
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    data = make_data(tmp_path_factory.mktemp("stepper"))
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    view = SceneView(server, Registry(data))
+    view.set_run(RUN_ID)
+    yield view
+    server.stop()
+
+
+def test_finish_frame_says_the_frames_ess_and_jumps(scene: SceneView) -> None:
+    staged, whole = LiveStepper(scene), LiveStepper(scene)
+    try:
+        staged.start(scene.run, seed=3)
+        whole.start(scene.run, seed=3)
+        for frame in range(3):
+            stages = [staged.next_stage()["explain"] for _ in range(5)]
+            info = whole.finish_frame()
+            said = info["explain"]
+            p = scene.run.n_particles
+            assert (info["frame"], said.stage) == (frame, "frame")
+            # the same seed, stage by stage: the frame's ESS is its likelihood stage's
+            assert said.numbers["ess"] == pytest.approx(stages[0].numbers["ess"])
+            assert said.numbers["jumped"] == stages[2].numbers["jumped"]
+            assert 1.0 <= said.numbers["ess"] < p
+            assert said.lines == [
+                f"ran all five stages of frame {frame}",
+                "the frame's edges and silhouette weighted the particles: ESS "
+                f"{stages[0].numbers['ess']:.1f} of {p}",
+                f"{int(stages[2].numbers['jumped'])} of {p} particles jumped to another "
+                "latent space"]
+        # finishing a frame begun stage by stage names the stages it ran
+        whole.next_stage()
+        said = whole.finish_frame()["explain"]
+        assert said.lines[0] == ("ran resampling, inter_transition, intra_transition, mapping "
+                                 "of frame 3")
+    finally:
+        staged.close()
+        whole.close()
+
+
+def test_finished_frames_reach_the_live_ess_curve(scene: SceneView, tmp_path) -> None:
+    gui = Gui(scene.target, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
+    try:
+        gui.select_run(RUN_ID)
+        gui.filter.live(None, "start")
+        said = [gui.filter.live(None, "frame")["explain"].numbers["ess"] for _ in range(2)]
+        live = np.asarray(gui.filter.ess_plot.data[3], dtype=np.float64)
+        # the live curve showed points only for frames stepped stage by stage
+        np.testing.assert_allclose(live[:2], said)
+        assert np.isnan(live[2:]).all()
+    finally:
+        gui.close()
