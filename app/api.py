@@ -2,8 +2,9 @@
 
 Runs, models and capture bundles are read from the data folder; annotations live in SQLite;
 jobs run in the background. Unknown ids answer 404, malformed or out-of-range requests 400 or
-422, a path outside the data folder 403, an upload over the size limit 413, each with a
-``detail`` message. Video frames are served by index, never by playback time.
+422, a path outside the data folder 403, an upload over the size limit 413 (and any other
+request body over :data:`MAX_BODY_BYTES`), each with a ``detail`` message. Video frames are
+served by index, never by playback time.
 
 The routes live in :mod:`app.routers`, one router per resource; this module builds the
 application from them. App-wide concerns (exception handlers, middleware) belong here.
@@ -21,12 +22,14 @@ from app.routers import annotations, catalog, events, exports, jobs, pages, runs
 from app.routers.deps import AppState
 from app.routers.pages import STATIC_DIR
 from app.runs import PathOutsideError
-from app.security import SiteGuard, json_safe
+from app.security import BodyLimit, SiteGuard, json_safe
 from gpdmgraph.errors import InputError
 
 __all__ = ["AppState", "create_app"]
 
 _LOOSE = {bytes: lambda b: b.decode("utf-8", "backslashreplace")}
+MAX_BODY_BYTES = 1024 * 1024
+"""Largest request body outside uploads (annotations and job parameters are a few kB)."""
 
 ROUTERS = (pages.router, runs.router, catalog.router, jobs.router, annotations.router,
            exports.router, uploads.router, events.router)
@@ -54,7 +57,8 @@ def create_app(state: AppState) -> FastAPI:
                                                                   custom_encoder=_LOOSE))},
                             status_code=422)
 
-    app.add_middleware(SiteGuard, policy=state.site)
+    app.add_middleware(BodyLimit, limit=MAX_BODY_BYTES, exempt=("/api/uploads",))
+    app.add_middleware(SiteGuard, policy=state.site)  # added last: runs first
 
     for router in ROUTERS:
         app.include_router(router)

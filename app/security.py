@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 from typing import Any
 from urllib.parse import unquote_to_bytes, urlsplit
 
+from fastapi import HTTPException
+
 LOCAL_NAMES = ("localhost", "127.0.0.1", "::1")
 STATE_CHANGING = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 MAX_TARGET = 4096
@@ -159,23 +161,89 @@ class SiteGuard:
         await send({"type": "http.response.body", "body": body})
 
 
+class BodyTooLarge(HTTPException):
+    """A request body over :class:`BodyLimit`'s limit, met while reading it (the API answers
+    413 with ``detail``)."""
+
+    def __init__(self, limit: int):
+        super().__init__(413, f"request body is larger than the limit of {limit} bytes "
+                              "(files go to POST /api/uploads)")
+
+
+class BodyLimit:
+    """ASGI middleware: a request body (JSON of annotations, jobs) over ``limit`` bytes is
+    refused with 413, by its declared Content-Length before reading, or while it streams in;
+    the paths in ``exempt`` (uploads, which have their own, larger limit) are not limited
+    here. Without it a 60 MB annotation was read whole and its 422 echoed it back."""
+
+    def __init__(self, app: Callable, limit: int, exempt: tuple[str, ...] = ()):
+        self.app = app
+        self.limit = limit
+        self.exempt = exempt
+
+    async def __call__(self, scope: dict, receive: Callable, send: Callable) -> None:
+        if scope["type"] != "http" or scope["path"] in self.exempt:
+            await self.app(scope, receive, send)
+            return
+        declared = _headers(scope.get("headers", ())).get("content-length", "")
+        if declared.isdigit() and int(declared) > self.limit:
+            body = json.dumps({"detail": BodyTooLarge(self.limit).detail}).encode()
+            await send({"type": "http.response.start", "status": 413,
+                        "headers": [(b"content-type", b"application/json"),
+                                    (b"content-length", str(len(body)).encode())]})
+            await send({"type": "http.response.body", "body": body})
+            return
+        received = 0
+
+        async def limited() -> dict:
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > self.limit:
+                    raise BodyTooLarge(self.limit)  # FastAPI answers it as any HTTPException
+            return message
+
+        await self.app(scope, limited, send)
+
+
 def _headers(raw: Iterable[tuple[bytes, bytes]]) -> dict[str, str]:
     return {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in raw}
 
 
+MAX_ECHO_CHARS = 200
+"""Longest text of a bad request's input echoed back in a 422 (the rest is counted)."""
+MAX_ECHO_ITEMS = 20
+"""Most items of a list (or keys of an object) echoed back in a 422."""
+
+
+def _clip(text: str) -> str:
+    if len(text) <= MAX_ECHO_CHARS:
+        return text
+    return f"{text[:MAX_ECHO_CHARS]}… ({len(text)} characters)"
+
+
 def json_safe(value: Any) -> Any:
     """A copy that strict JSON can encode: NaN/infinity and undecodable text as strings (for
-    echoing a bad request's input back in a 422, which must never become a 500)."""
+    echoing a bad request's input back in a 422, which must never become a 500), long text
+    and long lists cut short (a 60 MB note was echoed back whole)."""
     if isinstance(value, float) and not math.isfinite(value):
         return repr(value)
     if isinstance(value, str):
-        return value.encode("utf-8", "backslashreplace").decode("utf-8")
+        return _clip(value).encode("utf-8", "backslashreplace").decode("utf-8")
     if isinstance(value, bytes):
-        return value.decode("utf-8", "backslashreplace")
+        return _clip(value.decode("utf-8", "backslashreplace"))
     if isinstance(value, dict):
-        return {str(json_safe(k)): json_safe(v) for k, v in value.items()}
+        items = list(value.items())
+        out = {str(json_safe(k)): json_safe(v) for k, v in items[:MAX_ECHO_ITEMS]}
+        if len(items) > MAX_ECHO_ITEMS:
+            out["…"] = f"{len(items) - MAX_ECHO_ITEMS} more keys"
+        return out
     if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
+        out = [json_safe(v) for v in value[:MAX_ECHO_ITEMS]]
+        if len(value) > MAX_ECHO_ITEMS:
+            out.append(f"… {len(value) - MAX_ECHO_ITEMS} more items")
+        return out
     if value is None or isinstance(value, bool | int | float):
         return value
     return json_safe(str(value))

@@ -59,3 +59,44 @@ def test_open_ended_and_ordered_ranges_still_start(client) -> None:
             "mocap": "07_05", "frames": frames, "out": f"b/{frames.replace(':', '-')}"}})
         assert answer.status_code == 202, answer.text
         client.post(f"/api/jobs/{answer.json()['id']}/cancel")
+
+
+def _annotation(note) -> bytes:
+    return json.dumps({"run": "runs--r", "frame": 1, "label": "x", "note": note}).encode()
+
+
+def test_a_request_body_over_the_limit_is_refused_unread(client) -> None:
+    # a 60 MB annotation was read whole, and its 422 echoed all 60 MB back
+    said = {"detail": "request body is larger than the limit of 1048576 bytes (files go to "
+                      "POST /api/uploads)"}
+    declared = client.post("/api/annotations", content=_annotation("a" * 2_000_000),
+                           headers={"content-type": "application/json"})
+    assert (declared.status_code, declared.json()) == (413, said)
+
+    def chunks():  # no Content-Length: counted as it streams in
+        yield b'{"run": "runs--r", "frame": 1, "label": "x", "note": "'
+        for _ in range(30):
+            yield b"a" * 100_000
+        yield b'"}'
+
+    streamed = client.post("/api/annotations", content=chunks(),
+                           headers={"content-type": "application/json"})
+    assert (streamed.status_code, streamed.json()) == (413, said)
+    assert client.app_state.store.list() == []
+
+
+def test_a_422_echoes_a_long_input_cut_short(client) -> None:
+    answer = client.post("/api/annotations", content=_annotation("a" * 500_000),
+                         headers={"content-type": "application/json"})
+    assert answer.status_code == 422 and len(answer.content) < 1000, len(answer.content)
+    (error,) = answer.json()["detail"]
+    assert error["input"] == "a" * 200 + "… (500000 characters)"
+    listed = client.post("/api/annotations", content=_annotation(["a"] * 1000),
+                         headers={"content-type": "application/json"})
+    (error,) = listed.json()["detail"]
+    assert error["input"] == ["a"] * 20 + ["… 980 more items"]
+
+
+def test_an_upload_keeps_its_own_larger_limit(client) -> None:
+    answer = client.post("/api/uploads?dest=u", files={"file": ("a.mp4", b"x" * 2_000_000)})
+    assert (answer.status_code, answer.json()) == (201, {"path": "u/a.mp4", "bytes": 2_000_000})
