@@ -96,3 +96,21 @@ def test_demo_help_names_the_takes_it_learns_and_tracks() -> None:
     assert "(07_01, 07_02 and 07_05 frames 1-138, CMU, at 60 Hz)" in text
     assert "test capture of the held-back 07_05 frames 139-258" in text
     assert "1-150" not in text
+
+
+@pytest.mark.parametrize("frames, said", [
+    ("5:2", "--frames 5:2: the first frame is after the last"),
+    ("0:10", "--frames 0:10: frames are counted from 1"),
+    ("-1:4", "--frames must look like A:B (1-based, inclusive), not '-1:4'"),
+])
+def test_a_frame_range_out_of_order_is_said_so(frames: str, said: str, tmp_path: Path) -> None:
+    # "5:2" was told its frames "are outside 1:259", which they are not
+    status, err = _run(["render", "07_05", f"--frames={frames}", "--out", str(tmp_path / "b")])
+    assert (status, err.strip()) == (2, f"gpdmgraph render: error: {said}")
+    assert not (tmp_path / "b").exists()
+
+
+def test_open_ended_frame_ranges_still_render(tmp_path: Path) -> None:
+    assert _run(["render", "07_05", "--frames=257:", "--out", str(tmp_path / "end")])[0] == 0
+    assert len(list((tmp_path / "end").glob("*.json"))) >= 2
+    assert _run(["render", "07_05", "--frames=:2", "--out", str(tmp_path / "start")])[0] == 0

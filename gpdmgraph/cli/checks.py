@@ -39,7 +39,22 @@ class Number:
         return check_number(value, flag, low=self.low, high=self.high, low_open=self.low_open)
 
 
+def frame_range(value: Any, flag: str) -> str:
+    """``A:B`` with its ends in order and counted from 1 (either end may be left out); the
+    take's length is checked when it is loaded."""
+    text = check_text(value, flag, max_len=64)
+    first, colon, last = text.partition(":")
+    if not colon or not all(part.isdigit() for part in (first, last) if part):
+        raise InputError(f"{flag} must look like A:B (1-based, inclusive), not {text!r}")
+    if first and int(first) < 1:
+        raise InputError(f"{flag} {text}: frames are counted from 1")
+    if first and last and int(first) > int(last):
+        raise InputError(f"{flag} {text}: the first frame is after the last")
+    return text
+
+
 RULES: dict[str, Callable[[Any, str], Any]] = {
+    "frames": frame_range,
     "seed": Integer(0, 2**32 - 1),
     "seeds": Integer(1, 1000),
     "particles": Integer(1, 200_000),
