@@ -114,3 +114,16 @@ def test_open_ended_frame_ranges_still_render(tmp_path: Path) -> None:
     assert _run(["render", "07_05", "--frames=257:", "--out", str(tmp_path / "end")])[0] == 0
     assert len(list((tmp_path / "end").glob("*.json"))) >= 2
     assert _run(["render", "07_05", "--frames=:2", "--out", str(tmp_path / "start")])[0] == 0
+
+
+@pytest.mark.parametrize("argv, command", [
+    (["info", "07_05", "--frames", "1:5"], "info"),
+    (["experiment", "tracking", "--bogus"], "experiment tracking"),
+    (["evaluate", "r.run.npz", "--particles", "5"], "evaluate"),
+])
+def test_an_option_a_command_does_not_take_points_to_that_commands_help(argv, command) -> None:
+    # it said "gpdmgraph: error: ... (see 'gpdmgraph --help')", whose help lists no options
+    status, err = _run(argv)
+    extras = " ".join(argv[2:])
+    assert (status, err.strip()) == (2, f"gpdmgraph {command}: error: unrecognized arguments: "
+                                        f"{extras} (see 'gpdmgraph {command} --help')")

@@ -68,7 +68,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extras = parser.parse_known_args(argv)
+        if extras:  # named by the command they were given to, with its help
+            command_parser(parser, args).error(f"unrecognized arguments: {' '.join(extras)}")
     except SystemExit as exc:  # --help, --version, or a malformed command line (one line)
         return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:
@@ -102,6 +104,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gpdmgraph {args.command}: made folder {made[0]} for --out (it did not exist)",
               file=sys.stderr)
     return 0
+
+
+def command_parser(parser: argparse.ArgumentParser,
+                   args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The innermost (sub)command's parser of a parsed command line (``experiment tracking``'s
+    for ``gpdmgraph experiment tracking ...``), so its errors point to that command's help."""
+    for dest in ("command", "experiment"):
+        actions = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        name = getattr(args, dest, None)
+        if not actions or name not in actions[0].choices:
+            break
+        parser = actions[0].choices[name]
+    return parser
 
 
 def output_problem(args: argparse.Namespace, exc: OSError) -> str | None:
