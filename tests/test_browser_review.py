@@ -81,3 +81,38 @@ def test_the_viewer_asks_for_a_frame_instead_of_saying_not_found(page, server) -
     page.click("#viewer button[type=submit]")
     page.wait_for_function("document.getElementById('frameinfo').textContent.startsWith("
                            "'frame 3')", timeout=10_000)
+
+
+def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
+    # the header's "API" went to FastAPI's /docs, whose Swagger UI loads from a CDN: blank
+    # without the internet. Here nothing but the app's own address is reachable.
+    import httpx2 as httpx
+
+    host = server.url.rstrip("/")
+    asked: list[str] = []
+
+    def only_local(route) -> None:
+        asked.append(route.request.url)
+        if route.request.url.startswith(host):
+            route.continue_()
+        else:
+            route.abort()
+
+    page.route("**/*", only_local)
+    try:
+        for path in ("/", "/jobs", "/annotations"):
+            _open(page, server, path)
+            assert page.get_by_role("link", name="API", exact=True).get_attribute(
+                "href") == "/api-docs"
+        page.get_by_role("link", name="API", exact=True).click()
+        page.locator("details").first.wait_for(timeout=10_000)
+        spec = httpx.get(host + "/openapi.json").json()
+        operations = [f"{m.upper()} {p}" for p, ms in spec["paths"].items() for m in ms]
+        shown = page.locator("details summary code").all_inner_texts()
+        assert sorted(shown) == sorted(operations) and len(shown) > 20
+        jobs = page.locator("details", has=page.get_by_text("POST /api/jobs", exact=True))
+        jobs.locator("summary").click()
+        assert "kind *" in jobs.inner_text() and "409" in jobs.inner_text()
+        assert all(url.startswith(host) for url in asked), asked
+    finally:
+        page.unroute("**/*")

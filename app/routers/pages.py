@@ -1,4 +1,4 @@
-"""The app's configuration and its static pages (runs, jobs, annotations)."""
+"""The app's configuration and its static pages (runs, jobs, annotations, the API)."""
 
 from __future__ import annotations
 
@@ -34,3 +34,10 @@ def jobs_page() -> FileResponse:
 @router.get("/annotations", include_in_schema=False)
 def annotations_page() -> FileResponse:
     return FileResponse(STATIC_DIR / "annotations.html")
+
+
+@router.get("/api-docs", include_in_schema=False)
+def api_page() -> FileResponse:
+    """The endpoints, read from /openapi.json by the page itself (works offline, unlike
+    FastAPI's /docs, whose Swagger UI loads its scripts from a CDN)."""
+    return FileResponse(STATIC_DIR / "api.html")
