@@ -87,7 +87,11 @@ class PlaybackPanel:
         """Show the slider's frame, read under the lock, so the last callback to run shows the
         slider's latest value."""
         with self.lock:
-            self.ctx.scene.show_frame(int(self.slider.value))
+            t = int(self.slider.value)
+            self.ctx.scene.show_frame(t)
+            # "Go to frame" shows the cursor's frame: it said 0 after a scrub to 40, and typing
+            # 0 there then changed nothing (viser sends no update for an unchanged value)
+            self.goto.value = t
 
     def step(self, delta: int) -> None:
         run = self.ctx.scene.run

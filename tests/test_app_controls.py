@@ -1,6 +1,7 @@
-"""The step-through's "Finish frame" says what the frame did (the review of 2026-12-21): it
-said "1000 particles around the start pose" under "live frame 2, stage mapping", the line meant
-for the filter's start, after the filter had tracked three frames."""
+"""The 3D scene's controls as a new user met them (the review of 2026-12-21): the
+step-through's "Finish frame" said "1000 particles around the start pose" under "live frame 2,
+stage mapping", the line meant for the filter's start, after three frames; "Go to frame" kept
+showing 0 after a scrub to frame 40."""
 
 from __future__ import annotations
 
@@ -67,5 +68,23 @@ def test_finished_frames_reach_the_live_ess_curve(scene: SceneView, tmp_path) ->
         # the live curve showed points only for frames stepped stage by stage
         np.testing.assert_allclose(live[:2], said)
         assert np.isnan(live[2:]).all()
+    finally:
+        gui.close()
+
+
+def test_go_to_frame_follows_the_cursor(scene: SceneView, tmp_path) -> None:
+    gui = Gui(scene.target, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
+    try:
+        gui.select_run(RUN_ID)
+        playback = gui.playback
+        playback.slider.value = 7  # a scrub
+        assert (scene.frame, playback.goto.value) == (7, 7)
+        playback.step(2)
+        assert (scene.frame, playback.goto.value) == (9, 9)
+        playback.goto.value = 0  # typing 0 now goes back to frame 0
+        assert (scene.frame, playback.slider.value) == (0, 0)
+        playback.goto.value = 500  # past the end: the cursor's frame, shown as it is
+        last = scene.run.n_frames - 1
+        assert (scene.frame, playback.goto.value) == (last, last)
     finally:
         gui.close()
