@@ -127,3 +127,25 @@ def test_an_option_a_command_does_not_take_points_to_that_commands_help(argv, co
     extras = " ".join(argv[2:])
     assert (status, err.strip()) == (2, f"gpdmgraph {command}: error: unrecognized arguments: "
                                         f"{extras} (see 'gpdmgraph {command} --help')")
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:  # tqdm draws only on a terminal
+        return True
+
+
+def test_the_demos_progress_names_each_stage() -> None:
+    # the bar said "demo: 52/1000 [68.27it/s]": neither what ran nor in what units
+    from gpdmgraph.cli.output import stage_progress
+
+    screen = _Terminal()
+    report, close = stage_progress("demo", file=screen)
+    report(0.05, "learning the walking graph")
+    report(0.45, "rendering")
+    report(0.62, "tracking")
+    close()
+    drawn = [line.strip() for line in screen.getvalue().split("\r") if line.strip()]
+    assert any(line.startswith("demo: learning the walking graph:   5%|") for line in drawn)
+    assert any(line.startswith("demo: rendering:  45%|") for line in drawn)
+    assert any(line.startswith("demo: tracking:  62%|") for line in drawn)
+    assert not any("it/s" in line for line in drawn), drawn

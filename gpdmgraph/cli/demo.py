@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from gpdmgraph import datasets
-from gpdmgraph.cli.output import add_json_flag, emit, progress_callback
+from gpdmgraph.cli.output import add_json_flag, emit, stage_progress
 
 
 def clip_text(clip: datasets.Clip) -> str:
@@ -52,10 +52,10 @@ def run(args: argparse.Namespace) -> dict | None:
     check_data_folder(Path(args.data))
     if not args.no_serve:  # a bad address is found before the minutes of training
         check_serve_address(args.host, args.port)
-    update, close = progress_callback(1000, "demo")
+    report, close = stage_progress("demo")
     try:
         result = make_demo(Path(args.data) / "demo", particles=args.particles, seed=args.seed,
-                           progress=lambda fraction, _what: update(int(1000 * fraction)))
+                           progress=report)
     finally:
         close()
     summary = {

@@ -54,3 +54,22 @@ def progress_callback(total: int, desc: str) -> tuple[Callable[[int], None], Cal
         bar.update(max(0, min(done, total) - bar.n))
 
     return update, bar.close
+
+
+def stage_progress(desc: str, file: Any = None) -> tuple[Callable[[float, str], None],
+                                                          Callable[[], None]]:
+    """A (report(fraction done, what is happening), close()) pair drawing a percentage bar on
+    stderr that names the stage ("demo: tracking  52%"), for jobs of several stages whose
+    callback gives a fraction (a bar of "520/1000 it" said neither what ran nor in what)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=1000, desc=desc, file=file or sys.stderr, leave=False, disable=None,
+               dynamic_ncols=True, bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
+
+    def report(fraction: float, what: str) -> None:
+        label = f"{desc}: {what}" if what else desc
+        bar.update(max(0, min(int(1000 * fraction), 1000) - bar.n))
+        if bar.desc != label:  # a new stage is drawn at once
+            bar.set_description_str(label)
+
+    return report, bar.close

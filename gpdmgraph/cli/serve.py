@@ -34,16 +34,16 @@ def run(args: argparse.Namespace) -> None:
     from app.pipeline import make_demo
     from app.server import AppServer
     from gpdmgraph.cli.common import load_run_file
-    from gpdmgraph.cli.output import progress_callback
+    from gpdmgraph.cli.output import stage_progress
 
     data = Path(args.data)
     check_data_folder(data)
     runs = [load_run_file(p)[0] for p in args.runs]  # a run that cannot be read starts nothing
     check_serve_address(args.host, args.port)
     if not runs and not any(data.rglob("*.run.npz")):
-        update, close = progress_callback(100, "making the demo")
+        report, close = stage_progress("making the demo")
         try:
-            make_demo(data.resolve(), lambda fraction, _msg: update(int(100 * fraction)))
+            make_demo(data.resolve(), report)
         finally:
             close()
     server = AppServer(data, runs, host=args.host, port=args.port).start()
