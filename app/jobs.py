@@ -115,8 +115,10 @@ def one_line(text: str) -> str:
 
 
 def validation_errors(exc: ValidationError) -> list[tuple[str, str]]:
-    """pydantic's errors as (field, message) pairs; the field is the dotted location."""
-    return [(".".join(str(p) for p in e["loc"]) or "params", e["msg"]) for e in exc.errors()]
+    """pydantic's errors as (field, message) pairs; the field is the dotted location. A
+    validator's own message is shown without pydantic's "Value error, " before it."""
+    return [(".".join(str(p) for p in e["loc"]) or "params",
+             e["msg"].removeprefix("Value error, ")) for e in exc.errors()]
 
 
 class JobManager:

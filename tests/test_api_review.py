@@ -50,7 +50,7 @@ def test_a_frame_rate_that_is_not_a_number_is_said_so(client, kind, params, fps)
 def test_a_frame_range_out_of_order_starts_no_job(client, kind, params, frames, why) -> None:
     error = _refused(client, kind, {**params, "frames": frames})
     assert error["loc"] == ["body", "params", "frames"]
-    assert error["msg"] == f"Value error, frames {frames}: {why}"
+    assert error["msg"] == f"frames {frames}: {why}"  # without pydantic's "Value error, "
 
 
 def test_open_ended_and_ordered_ranges_still_start(client) -> None:
