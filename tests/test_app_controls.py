@@ -1,7 +1,8 @@
 """The 3D scene's controls as a new user met them (the review of 2026-12-21): the
 step-through's "Finish frame" said "1000 particles around the start pose" under "live frame 2,
 stage mapping", the line meant for the filter's start, after three frames; "Go to frame" kept
-showing 0 after a scrub to frame 40."""
+showing 0 after a scrub to frame 40; a range ending before the cursor was refused in the
+store's field names."""
 
 from __future__ import annotations
 
@@ -86,5 +87,35 @@ def test_go_to_frame_follows_the_cursor(scene: SceneView, tmp_path) -> None:
         playback.goto.value = 500  # past the end: the cursor's frame, shown as it is
         last = scene.run.n_frames - 1
         assert (scene.frame, playback.goto.value) == (last, last)
+    finally:
+        gui.close()
+
+
+class _Client:
+    def __init__(self) -> None:
+        self.said: list[tuple[str, str]] = []
+
+    def add_notification(self, title: str, body: str, color: str = "") -> None:
+        self.said.append((title, body))
+
+
+def test_a_range_ending_before_the_cursor_is_said_in_the_tabs_words(scene: SceneView,
+                                                                    tmp_path) -> None:
+    store = AnnotationStore(tmp_path / "a.sqlite")
+    gui = Gui(scene.target, scene, scene.registry, store)
+    try:
+        gui.select_run(RUN_ID)
+        gui.playback.slider.value = 6
+        gui.notes.end.value = 3
+        client = _Client()
+        gui.notes.add_annotation(client)
+        # it said "field 'frame_end' must be >= 'frame'": names the tab does not show
+        assert client.said == [("Annotation not added", "Range end 3 is before the cursor's "
+                                "frame 6: a range starts at the cursor (Range end -1: no "
+                                "range)")]
+        assert store.list(RUN_ID) == []
+        gui.notes.end.value = 9
+        gui.notes.add_annotation(client)
+        assert [(a.frame, a.frame_end) for a in store.list(RUN_ID)] == [(6, 9)]
     finally:
         gui.close()

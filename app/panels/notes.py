@@ -74,11 +74,15 @@ class NotesPanel:
         if run is None:
             return
         end = int(self.end.value)
-        fields = {"run": run.id, "frame": self.playback.frame, "label": self.label.value,
+        frame = self.playback.frame
+        fields = {"run": run.id, "frame": frame, "label": self.label.value,
                   "note": self.note.value}
         if end >= 0:
             fields["frame_end"] = min(end, run.n_frames - 1)
         try:
+            if 0 <= end < frame:  # said in this tab's words, not the store's field names
+                raise AnnotationError(f"Range end {end} is before the cursor's frame {frame}: "
+                                      "a range starts at the cursor (Range end -1: no range)")
             self.ctx.store.add(fields)
         except AnnotationError as exc:
             if client is not None:
