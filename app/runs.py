@@ -344,12 +344,16 @@ class Registry:
         return out
 
     def mocap(self) -> list[dict]:
-        """Bundled motions (``{"id": name, "bundled": true}``), then mocap files in the folder."""
+        """Bundled motions (``{"id": name, "bundled": true}``; a short name of another one,
+        such as ``walk``, says which with ``"alias_of": "07_01"``, so nobody trains on one take
+        twice by two names), then mocap files in the folder."""
         from gpdmgraph import datasets
 
         self.index.refresh(force=True)
         files = sorted(p for suffix in MOCAP_SUFFIXES for p in self.index.files(suffix))
-        return ([{"id": name, "bundled": True} for name in datasets.names()]
+        return ([{"id": name, "bundled": True,
+                  **({"alias_of": datasets.ALIASES[name]} if name in datasets.ALIASES else {})}
+                 for name in datasets.names()]
                 + [{"id": p.relative_to(self.data_dir).as_posix(), "bundled": False}
                    for p in files if not p.name.startswith(".")])
 

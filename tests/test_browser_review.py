@@ -116,3 +116,23 @@ def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
         assert all(url.startswith(host) for url in asked), asked
     finally:
         page.unroute("**/*")
+
+
+def test_a_bundled_short_name_says_which_take_it_is(page, server) -> None:
+    # "walk", "slow_walk", "kata", "jog" and "bvh" were listed as motions of their own: a
+    # model could learn 07_01 twice, as "07_01" and as "walk"
+    import httpx2 as httpx
+
+    listed = httpx.get(server.url.rstrip("/") + "/api/mocap").json()
+    bundled = {item["id"]: item.get("alias_of") for item in listed if item["bundled"]}
+    assert {name: of for name, of in bundled.items() if of} == {
+        "bvh": "131_01", "jog": "jog_014", "kata": "135_06", "slow_walk": "07_05",
+        "walk": "07_01"}
+    assert bundled["07_01"] is None
+    _open(page, server, "/jobs")
+    page.get_by_role("tab", name="Learn a model").click()
+    option = page.locator("#field-mocap-list option[value=walk]")
+    option.wait_for(state="attached", timeout=10_000)
+    assert option.get_attribute("label") == "walk (the same take as 07_01)"
+    assert page.locator("#field-mocap-list option[value='07_01']").get_attribute(
+        "label") == "07_01"
