@@ -161,6 +161,20 @@ def _check_mocap(data_dir: Path, names: list[str], field: str) -> None:
                                          "data folder")])
 
 
+def _check_distinct(data_dir: Path, names: list[str], field: str) -> None:
+    """Each take once (``07_01`` and its alias ``walk`` are one file; the frame range applies
+    to every take, so a take named twice is learned twice)."""
+    seen: dict[Path, str] = {}
+    for name in names:
+        path = datasets.path(name) if name in datasets.names() else \
+            _inside(data_dir, field, name)
+        key = path.resolve()
+        if key in seen:
+            raise JobParamError([(field, f"{seen[key]} and {name} are the same take; give "
+                                         "each take once")])
+        seen[key] = name
+
+
 def _check_suffix(value: str, suffix: str) -> None:
     if not value.endswith(suffix):
         raise JobParamError([("out", f"{value!r} must end with {suffix}")])
@@ -195,6 +209,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
     # -- train ------------------------------------------------------------------------------
     def resolve_train(p: TrainParams, taken: Taken) -> TrainParams:
         _check_mocap(data_dir, p.mocap, "mocap")
+        _check_distinct(data_dir, p.mocap, "mocap")
         if not p.out:
             stem = f"{p.method}-" + "-".join(Path(m).stem for m in p.mocap[:3])
             p.out = free_name(data_dir, "models", stem, MODEL_SUFFIX, taken)

@@ -100,3 +100,9 @@ def test_a_422_echoes_a_long_input_cut_short(client) -> None:
 def test_an_upload_keeps_its_own_larger_limit(client) -> None:
     answer = client.post("/api/uploads?dest=u", files={"file": ("a.mp4", b"x" * 2_000_000)})
     assert (answer.status_code, answer.json()) == (201, {"path": "u/a.mp4", "bytes": 2_000_000})
+
+
+def test_a_take_named_twice_starts_no_training(client) -> None:
+    error = _refused(client, "train", {"mocap": ["07_01", "walk"]})
+    assert error == {"loc": ["body", "params", "mocap"], "type": "value_error",
+                     "msg": "07_01 and walk are the same take; give each take once"}

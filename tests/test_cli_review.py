@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from app_fixtures import free_port
 
+from gpdmgraph import datasets
 from gpdmgraph.cli import build_parser, main
 
 LIMIT_S = 20.0
@@ -149,3 +150,13 @@ def test_the_demos_progress_names_each_stage() -> None:
     assert any(line.startswith("demo: rendering:  45%|") for line in drawn)
     assert any(line.startswith("demo: tracking:  62%|") for line in drawn)
     assert not any("it/s" in line for line in drawn), drawn
+
+
+def test_a_take_given_twice_is_refused(tmp_path: Path) -> None:
+    # "train 07_01 walk" learned 07_01 twice (walk is its short name), without a word
+    out = tmp_path / "m.gpdmgraph.npz"
+    status, err = _run(["train", "07_01", "walk", "--method", "gpdm", "--out", str(out)])
+    path = datasets.path("07_01")
+    assert (status, err.strip()) == (2, f"gpdmgraph train: error: 07_01 and walk are the same "
+                                        f"take ({path}); give each take once")
+    assert not out.exists()

@@ -15,6 +15,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -111,6 +112,7 @@ def run(args: argparse.Namespace) -> dict:
     if (args.iterations is not None and args.iterations < 1) or args.latent_dim < 1:
         raise InputError("--iterations and --latent-dim must be at least 1")
     motions = [load_mocap(m, args) for m in args.mocap]
+    check_distinct(args.mocap, [m.source for m in motions])
     spec = FeatureSpec.fit(motions)
     seqs = [spec.encode(m) for m in motions]
     start = time.perf_counter()
@@ -129,6 +131,18 @@ def run(args: argparse.Namespace) -> dict:
     print(f"learned {result['segments']} segment(s) and {result['candidates']} candidate(s) "
           f"from {frames} frames in {seconds:.1f} s -> {path}", file=sys.stderr)
     return result
+
+
+def check_distinct(names: list[str], sources: list[str]) -> None:
+    """Each take once: ``07_01 walk`` (an alias) or a file given twice would learn the same
+    frames twice (--frames applies to every one), a model of other segments, silently."""
+    seen: dict[str, str] = {}
+    for name, source in zip(names, sources, strict=True):
+        key = str(Path(source).resolve())
+        if key in seen:
+            raise InputError(f"{seen[key]} and {name} are the same take ({source}); give each "
+                             "take once")
+        seen[key] = name
 
 
 def summary(model: Model) -> dict:
