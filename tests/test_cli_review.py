@@ -160,3 +160,16 @@ def test_a_take_given_twice_is_refused(tmp_path: Path) -> None:
     assert (status, err.strip()) == (2, f"gpdmgraph train: error: 07_01 and walk are the same "
                                         f"take ({path}); give each take once")
     assert not out.exists()
+
+
+def test_the_demos_progress_is_quiet_off_a_terminal() -> None:
+    # a disabled bar has no .desc: the demo failed with an AttributeError when its stderr was
+    # not a terminal (./scripts/demo --no-serve --json > file 2>&1)
+    from gpdmgraph.cli.output import stage_progress
+
+    file = io.StringIO()
+    report, close = stage_progress("demo", file=file)
+    report(0.0, "learning the walking graph")
+    report(0.5, "tracking")
+    close()
+    assert file.getvalue() == ""

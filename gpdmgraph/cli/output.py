@@ -66,10 +66,13 @@ def stage_progress(desc: str, file: Any = None) -> tuple[Callable[[float, str], 
     bar = tqdm(total=1000, desc=desc, file=file or sys.stderr, leave=False, disable=None,
                dynamic_ncols=True, bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}")
 
+    shown = [desc]  # kept here: a disabled bar (stderr not a terminal) has no .desc
+
     def report(fraction: float, what: str) -> None:
         label = f"{desc}: {what}" if what else desc
         bar.update(max(0, min(int(1000 * fraction), 1000) - bar.n))
-        if bar.desc != label:  # a new stage is drawn at once
+        if shown[0] != label:  # a new stage is drawn at once
+            shown[0] = label
             bar.set_description_str(label)
 
     return report, bar.close
