@@ -106,3 +106,24 @@ def test_a_take_named_twice_starts_no_training(client) -> None:
     error = _refused(client, "train", {"mocap": ["07_01", "walk"]})
     assert error == {"loc": ["body", "params", "mocap"], "type": "value_error",
                      "msg": "07_01 and walk are the same take; give each take once"}
+
+
+def test_bound_to_every_interface_the_scene_link_names_the_host_reached(tmp_path) -> None:
+    # with --host 0.0.0.0 the pages' "Open 3D scene" went to http://0.0.0.0:8001/, which no
+    # browser on another machine can open
+    from app.security import SitePolicy
+
+    state = make_state(tmp_path)
+    state.scene_url, state.site = "http://0.0.0.0:8001/", SitePolicy("0.0.0.0", (8000, 8001))
+    try:
+        for reached, scene in (("http://192.168.1.20:8000", "http://192.168.1.20:8001/"),
+                               ("http://127.0.0.1:8000", "http://127.0.0.1:8001/"),
+                               ("http://[::1]:8000", "http://[::1]:8001/")):
+            with TestClient(create_app(state), base_url=reached) as test_client:
+                assert test_client.get("/api/config").json()["scene_url"] == scene, reached
+    finally:
+        state.jobs.shutdown()
+
+
+def test_bound_to_one_address_the_scene_link_is_as_started(client) -> None:
+    assert client.get("/api/config").json()["scene_url"] == f"http://{HOST}:8001/"

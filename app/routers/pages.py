@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from pathlib import Path
+from urllib.parse import urlsplit, urlunsplit
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse
 
 from app.routers.deps import State
@@ -14,11 +15,26 @@ STATIC_DIR = Path(__file__).resolve().parent.parent.parent / "static"
 router = APIRouter()
 
 
+WILDCARDS = ("0.0.0.0", "::", "[::]")
+
+
+def reachable(url: str, request: Request) -> str:
+    """``url`` with a wildcard host (the app bound to every interface, ``--host 0.0.0.0``)
+    replaced by the host the browser reached the app at: no browser can open 0.0.0.0 from
+    another machine, and the scene's link pointed there."""
+    parts = urlsplit(url)
+    if parts.hostname not in {w.strip("[]") for w in WILDCARDS} or not request.url.hostname:
+        return url
+    host = request.url.hostname
+    host = f"[{host}]" if ":" in host else host
+    return urlunsplit(parts._replace(netloc=f"{host}:{parts.port}" if parts.port else host))
+
+
 @router.get("/api/config", tags=["app"])
-def config(state: State) -> dict:
-    """Where the 3D scene is, and the upload limit."""
-    return {"scene_url": state.scene_url, "upload_limit_bytes": state.upload_limit_bytes,
-            "data_dir": str(state.data_dir)}
+def config(state: State, request: Request) -> dict:
+    """Where the 3D scene is (at the host this request reached), and the upload limit."""
+    return {"scene_url": reachable(state.scene_url, request),
+            "upload_limit_bytes": state.upload_limit_bytes, "data_dir": str(state.data_dir)}
 
 
 @router.get("/", include_in_schema=False)

@@ -48,6 +48,9 @@ def run(args: argparse.Namespace) -> None:
             close()
     server = AppServer(data, runs, host=args.host, port=args.port).start()
     print(f"gpdmgraph app: open {server.url}  (3D scene: {server.scene_url})", flush=True)
+    if args.host in ("0.0.0.0", "::"):  # no browser opens 0.0.0.0 from another machine
+        print(f"bound to every interface: open it at this machine's address on port "
+              f"{args.port} (here: http://127.0.0.1:{args.port}/)", file=sys.stderr, flush=True)
     print("press Ctrl-C to stop", file=sys.stderr, flush=True)
     try:
         server.wait()
