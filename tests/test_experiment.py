@@ -52,8 +52,11 @@ def test_a_results_folder_holds_one_filters_runs(tmp_path, capsys):
     cell = Cell("walking", 0)
     [plain] = run_cell(cell, tmp_path, particles=30, methods=("gpdm",))
     assert plain["filter"] == {"particles": 30, "mixture_resampling": False,
-                               "mixture_floor": 0.0, "mixture_switch": 0.0}
+                               "mixture_floor": 0.0, "mixture_switch": 0.0,
+                               "likelihood_scale": 0.5, "lost_likelihood_scale": 1.0}
     assert run_cell(cell, tmp_path, particles=30, methods=("gpdm",)) == [plain]
+    with pytest.raises(InputError, match="'likelihood_scale': 0.5"):
+        run_cell(cell, tmp_path, particles=30, methods=("gpdm",), likelihood_scale=1.0)
     with pytest.raises(InputError, match="walking-gpdm-s0.json"):
         run_cell(cell, tmp_path, particles=30, methods=("gpdm",), mixture=(0.02, 0.05))
     with pytest.raises(InputError, match="tracked with"):
@@ -68,3 +71,20 @@ def test_a_results_folder_holds_one_filters_runs(tmp_path, capsys):
                  "--protocols", "walking", "--methods", "gpdm", "--particles", "30",
                  "--out", str(tmp_path)]) == 2
     assert "another --out" in capsys.readouterr().err
+
+
+def test_a_result_written_before_tempering_is_read_as_untempered(tmp_path):
+    """Results of the filter before its default was tempered (with the filter key of that time,
+    or with none) are what a `--likelihood-scale 1` run would track, not today's defaults."""
+    import json
+
+    from gpdmgraph.errors import InputError
+    from gpdmgraph.experiments.tracking import _cached, filter_settings
+
+    path = tmp_path / "walking-gpdm-s0.json"
+    for recorded in ({"filter": {"particles": 30, "mixture_resampling": False,
+                                 "mixture_floor": 0.0, "mixture_switch": 0.0}}, {}):
+        path.write_text(json.dumps({"particles": 30, "mean_error_mm": 31.0, **recorded}))
+        assert _cached(path, filter_settings(30, likelihood_scale=1.0))["mean_error_mm"] == 31.0
+        with pytest.raises(InputError, match="walking-gpdm-s0.json"):
+            _cached(path, filter_settings(30))

@@ -306,13 +306,17 @@ def test_adaptive_relocation_leaves_a_tracked_body_alone(capture):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_adaptive_relocation_finds_a_body_knocked_off_its_heading(capture, seed):
+@pytest.mark.parametrize("scale", [1.0, 0.5])
+def test_adaptive_relocation_finds_a_body_knocked_off_its_heading(capture, seed, scale):
     """Tracked well for 3 frames, then every particle's heading turned 0.8 rad (as a spin the
     model cannot decode leaves them): the mean likelihood falls, relocation starts, and the
-    body is found again by the last frame; without relocation it stays lost."""
+    body is found again by the last frame; without relocation it stays lost. The tempered
+    filter (the default 0.5) sees the fall in tempered units, so it starts later and ends
+    further off (63 and 95 mm at the last frame, against under 60 untempered)."""
     ends = {}
     for share in (0.0, 0.05):
-        pf = replay_filter(capture, FilterSettings(particles=1000, relocate_share=share), seed)
+        settings = FilterSettings(particles=1000, relocate_share=share, likelihood_scale=scale)
+        pf = replay_filter(capture, settings, seed)
         pf.init()
         for _ in range(3):
             pf.step()
@@ -324,7 +328,8 @@ def test_adaptive_relocation_finds_a_body_knocked_off_its_heading(capture, seed)
                            for r, m in zip(pf.records, pf.truth_markers, strict=True)])
         ends[share] = errors[-5:]
     assert ends[0.0].min() > 150.0
-    assert ends[0.05][-1] < 60.0 and ends[0.05].mean() < 0.5 * ends[0.0].mean()
+    assert ends[0.05][-1] < (60.0 if scale == 1.0 else 100.0)
+    assert ends[0.05].mean() < 0.5 * ends[0.0].mean()
 
 
 def test_settings_of_older_run_files_read_back_as_they_were_tracked():

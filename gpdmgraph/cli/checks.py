@@ -76,6 +76,7 @@ RULES: dict[str, Callable[[Any, str], Any]] = {
     "relocate_share": Number(0.0, 1.0),
     "mixture_floor": Number(0.0, 1.0),
     "mixture_switch": Number(0.0, 1.0),
+    "likelihood_scale": Number(0.0, 10.0, low_open=True),
 }
 """Option name (argparse ``dest``) -> check of its value."""
 

@@ -15,6 +15,7 @@ from gpdmgraph.cli.output import add_json_flag
 from gpdmgraph.errors import InputError
 from gpdmgraph.experiments import tracking
 from gpdmgraph.experiments.reconstruction import PROTOCOLS, run_experiment
+from gpdmgraph.track.filter import FilterSettings
 
 
 def add_reconstruction(subparsers: argparse._SubParsersAction) -> None:
@@ -78,6 +79,10 @@ def add_tracking_arguments(parser: argparse.ArgumentParser) -> None:
                              "--mixture --mixture-floor FLOOR --mixture-switch SWITCH; the "
                              "README measured 0.02 0.05); default: off. A results folder "
                              "holds one filter's runs")
+    parser.add_argument("--likelihood-scale", type=float, metavar="S",
+                        help="temper the likelihood by S while the body is tracked (gpdmgraph "
+                             "track --likelihood-scale; default: the filter's "
+                             f"{FilterSettings().likelihood_scale}, 1 is the paper's filter)")
     parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
                         help="results folder; finished results there are not recomputed")
     parser.add_argument("--workers", type=int,
@@ -98,6 +103,7 @@ def run_tracking(args: argparse.Namespace) -> dict:
     mixture = tuple(args.mixture) if args.mixture else None
     if mixture is not None and not all(0.0 <= v <= 1.0 for v in mixture):
         raise InputError(f"--mixture FLOOR SWITCH must lie in [0, 1], got {args.mixture}")
+    scale = args.likelihood_scale
     start = time.perf_counter()
     todo = tracking.cells(args.protocols, args.seeds)
     update, close = progress_callback(len(todo) * len(args.methods), "runs")
@@ -106,7 +112,7 @@ def run_tracking(args: argparse.Namespace) -> dict:
         tracking.run_cells(todo, args.out, args.particles, args.methods, args.workers,
                            args.scheduler,
                            on_done=lambda r: (finished.append(r), update(len(finished))),
-                           mixture=mixture)
+                           mixture=mixture, likelihood_scale=scale)
     finally:
         close()
     result = tracking.report(args.out)

@@ -77,6 +77,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                           "spread evenly over the spaces at each resampling, "
                                           "so a space that lost for a while can win it back "
                                           f"(default {defaults.mixture_switch})")
+    parser.add_argument("--likelihood-scale", type=float, default=defaults.likelihood_scale,
+                        metavar="S", help="multiply the log-likelihood by S while the body is "
+                                          "tracked (an inverse temperature: the outline "
+                                          "likelihood counts pixels as independent and is "
+                                          "over-confident); while the body looks lost it "
+                                          "weighs sharp (default "
+                                          f"{defaults.likelihood_scale}; 1 is the paper's "
+                                          "filter)")
     parser.add_argument("--no-height-calibration", action="store_true",
                         help="keep the model's own floor level instead of matching its lowest "
                              "ankle to the initial pose's")
@@ -108,6 +116,7 @@ def run(args: argparse.Namespace) -> dict:
                               mixture_resampling=args.mixture,
                               mixture_floor=args.mixture_floor,
                               mixture_switch=args.mixture_switch,
+                              likelihood_scale=args.likelihood_scale,
                               calibrate_height=not args.no_height_calibration)
     initial = InitialPose.load(args.init_pose) if args.init_pose else None
     with CaptureBundle.open(args.bundle) as bundle:

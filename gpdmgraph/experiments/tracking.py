@@ -79,28 +79,38 @@ def train_model(protocol: str, method: str, seed: int = 0):
                        "gpdm" if method == "gpdm" else "graph", SegmentSettings(seed=seed))
 
 
-def filter_settings(particles: int = 1000,
-                    mixture: tuple[float, float] | None = None) -> FilterSettings:
+def filter_settings(particles: int = 1000, mixture: tuple[float, float] | None = None,
+                    likelihood_scale: float | None = None) -> FilterSettings:
     """The filter every method of the experiment tracks with: the defaults at ``particles``,
-    or with mixture resampling at ``mixture`` = (floor, switch)."""
-    if mixture is None:
-        return FilterSettings(particles=particles)
-    floor, switch = mixture
-    return FilterSettings(particles=particles, mixture_resampling=True, mixture_floor=floor,
-                          mixture_switch=switch)
+    with mixture resampling at ``mixture`` = (floor, switch) if given, and the likelihood
+    tempered by ``likelihood_scale`` while tracked if given (default: the filter's)."""
+    options: dict[str, Any] = {"particles": particles}
+    if mixture is not None:
+        floor, switch = mixture
+        options.update(mixture_resampling=True, mixture_floor=floor, mixture_switch=switch)
+    if likelihood_scale is not None:
+        options["likelihood_scale"] = likelihood_scale
+    return FilterSettings(**options)
+
+
+UNTEMPERED = {"likelihood_scale": 1.0, "lost_likelihood_scale": 1.0}
+"""What results written before the filter was tempered were tracked with."""
 
 
 def _filter_key(settings: FilterSettings) -> dict[str, Any]:
     """What a result records of the filter it was tracked with (and a cached one must match)."""
     return {"particles": settings.particles, "mixture_resampling": settings.mixture_resampling,
-            "mixture_floor": settings.mixture_floor, "mixture_switch": settings.mixture_switch}
+            "mixture_floor": settings.mixture_floor, "mixture_switch": settings.mixture_switch,
+            "likelihood_scale": settings.likelihood_scale,
+            "lost_likelihood_scale": settings.lost_likelihood_scale}
 
 
 def _cached(path: Path, settings: FilterSettings) -> dict[str, Any]:
     """A finished result, if it was tracked with ``settings`` (results written before the key
-    existed were tracked with the default filter at their particle count)."""
+    existed were tracked with the then default filter at their particle count, untempered)."""
     result = json.loads(path.read_text())
-    made = result.get("filter", _filter_key(FilterSettings(particles=result["particles"])))
+    old_default = _filter_key(FilterSettings(particles=result["particles"], **UNTEMPERED))
+    made = {**UNTEMPERED, **result.get("filter", old_default)}
     if made != _filter_key(settings):
         raise InputError(f"{path}: this result was tracked with {made}, not with "
                          f"{_filter_key(settings)}; give the experiment another --out")
@@ -109,7 +119,8 @@ def _cached(path: Path, settings: FilterSettings) -> dict[str, Any]:
 
 def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
              methods: Sequence[str] = METHODS,
-             mixture: tuple[float, float] | None = None) -> list[dict[str, Any]]:
+             mixture: tuple[float, float] | None = None,
+             likelihood_scale: float | None = None) -> list[dict[str, Any]]:
     """Render, train, track and evaluate one cell for each method with the filter of
     :func:`filter_settings`; write and return the results (results already on disk are read,
     not recomputed, and must have been tracked with the same filter)."""
@@ -117,7 +128,7 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
 
     out = Path(out_dir) / "cells"
     out.mkdir(parents=True, exist_ok=True)
-    settings = filter_settings(particles, mixture)
+    settings = filter_settings(particles, mixture, likelihood_scale)
     results, models, bundle = {}, {}, None
     for method in methods:
         path = out / f"{cell.result_name(method)}.json"
@@ -170,7 +181,8 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
               methods: Sequence[str] = METHODS, workers: int | None = None,
               scheduler: str | None = None,
               on_done: Callable[[dict], None] | None = None,
-              mixture: tuple[float, float] | None = None) -> list[dict[str, Any]]:
+              mixture: tuple[float, float] | None = None,
+              likelihood_scale: float | None = None) -> list[dict[str, Any]]:
     """Run cells on Dask: the cluster at ``scheduler``, or a ``LocalCluster`` of ``workers``
     single-threaded processes (default: one per core, at most one per cell). Finished cells
     are read from disk without starting a cluster."""
@@ -185,7 +197,7 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
     pending = []
     for cell in todo:
         if _finished(cell, out_dir, methods):
-            done(run_cell(cell, out_dir, particles, methods, mixture))
+            done(run_cell(cell, out_dir, particles, methods, mixture, likelihood_scale))
         else:
             pending.append(cell)
     if not pending:
@@ -201,7 +213,8 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
         with Client(scheduler if scheduler is not None else cluster) as client:
             token = uuid.uuid4().hex[:8]
             futures = [client.submit(run_cell, c, str(out_dir), particles, tuple(methods),
-                                     mixture, key=f"cell-{c.name}-{token}", pure=False)
+                                     mixture, likelihood_scale, key=f"cell-{c.name}-{token}",
+                                     pure=False)
                        for c in pending]
             for future in as_completed(futures):
                 done(future.result())

@@ -121,8 +121,22 @@ class FilterSettings:
     """Standard deviation (mm) of the initial particles' ground positions around the start."""
     init_heading_noise_rad: float = 0.03
     """Standard deviation (rad) of the initial particles' headings around the start."""
-    likelihood_scale: float = 1.0
-    """Multiplies the log-likelihood (an inverse temperature: below 1 flattens the weights)."""
+    likelihood_scale: float = 0.5
+    """Multiplies the log-likelihood while the body looks tracked (an inverse temperature:
+    below 1 flattens the weights, so that a space or pose the last frames disfavoured by a
+    little keeps particles). The outline likelihood counts many pixels as independent and is
+    over-confident; see ``lost_likelihood_scale`` for the frames where it should not be
+    flattened. 0.5 against the paper's 1 (paired on Table 3's cells, README, Tracking): every
+    method better on walking and jogging (the graph by 2.2 and 6.0 mm) and on gesture."""
+    lost_likelihood_scale: float = 1.0
+    """Multiplies the log-likelihood in a frame that follows one where the body looked lost
+    (the relocation's share above 0, see ``relocate_adaptive``): a search needs the sharp
+    likelihood, so that a relocated particle that fits takes the weight at once. The detector
+    reads the likelihood as weighed: while tempered its margin counts tempered units, and once
+    a search has begun the sharper likelihood holds the fast average down, so the search goes
+    on until the slow average has caught up (about 20 frames). Measured against a detector
+    that reads the untempered likelihood (README, Tracking), this one tracked gesture better
+    for all three methods."""
     annealing_layers: int = 1
     """Likelihood layers per frame (1 = plain filter). With L > 1 the first L - 1 layers weight
     by the likelihood raised to ``annealing_rate ** (L - 1 - l)``, resample, and jitter."""
@@ -192,6 +206,8 @@ class FilterSettings:
         # defaults.
         values.setdefault("relocate_share", 0.0)
         values.setdefault("relocate_adaptive", False)
+        # Runs written before tempering was a default weighed by the untempered likelihood.
+        values.setdefault("likelihood_scale", 1.0)
         for key, kind in (("likelihood", LikelihoodSettings), ("observe", ObserveSettings)):
             if isinstance(values.get(key), dict):
                 known = {f.name for f in fields(kind)}
@@ -277,6 +293,8 @@ class ParticleFilter:
             raise TypeError("model does not implement the DynamicsModel protocol")
         if settings.particles < 1 or settings.annealing_layers < 1:
             raise ValueError("particles and annealing_layers must be at least 1")
+        if not (settings.likelihood_scale > 0.0 and settings.lost_likelihood_scale > 0.0):
+            raise ValueError("likelihood_scale and lost_likelihood_scale must be above 0")
         if not (0.0 <= settings.relocate_share <= 1.0 and settings.relocate_ground_mm >= 0.0):
             raise ValueError("relocate_share must lie in [0, 1] and relocate_ground_mm be >= 0")
         if not 0.0 <= settings.speed_reversion <= 1.0:
@@ -536,10 +554,15 @@ class ParticleFilter:
             return self.observations.observation(frame, self.settings.observe)
         return self.observations[frame]
 
+    def _likelihood_temperature(self) -> float:
+        """The log-likelihood's multiplier this frame: sharp while the body looks lost."""
+        s = self.settings
+        return s.lost_likelihood_scale if self._relocate_now > 0.0 else s.likelihood_scale
+
     def _log_likelihood(self, observation: Observation) -> np.ndarray:
         ll = log_likelihood(self._state["markers"], observation, self.camera, self.body,
                             self.settings.likelihood)
-        return self.settings.likelihood_scale * ll
+        return self._likelihood_temperature() * ll
 
     def _likelihood(self) -> None:
         s, st = self.settings, self._state
@@ -553,7 +576,8 @@ class ParticleFilter:
         log_prior = np.log(np.maximum(st["weights"], 1e-300))
         self._frame_ll = self._log_likelihood(observation)
         log_w = log_prior + self._frame_ll
-        # The weights sum to 1, so this is the log of the likelihood's mean under them.
+        # The weights sum to 1, so this is the log of the likelihood's mean under them (the
+        # likelihood as weighed, so at this frame's temperature).
         self._relocate_now = self._relocation_share(log_sum_exp(log_w))
         weights = normalise_log_weights(log_w)
         st["weights"] = weights
