@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from vision_fixtures import protocol_start
@@ -90,8 +92,11 @@ def capture(tmp_path_factory):
 
 
 def track(capture, model_kind, settings):
+    """Track the capture untempered (``likelihood_scale`` 1), so that a space's weight is the
+    plain product of its frames' likelihoods, as the numbers below say."""
     _, motion, spec, observations, camera, truth = capture
     poses = spec.encode(motion)
+    settings = replace(settings, likelihood_scale=1.0)
     with ParticleFilter(model_kind(spec, poses), observations, camera, settings=settings,
                         rng=np.random.default_rng(0), truth_markers=truth.markers,
                         truth_poses=poses) as pf:

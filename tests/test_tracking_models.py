@@ -35,10 +35,12 @@ def _track(model, bundle, seed):
     """Without the root's relocation: these tests are about the models' jumps, and at 300
     particles this render's runs are bimodal (about 15 mm or 70-80 mm, 2 of 6 filter seeds
     lost with or without the relocation, other seeds), so the relocation's random draws would
-    only pick which seeds pass."""
+    only pick which seeds pass. Untempered (``likelihood_scale`` 1): the tempered default keeps
+    more particles in other spaces (51 % in the truth's space 8 frames before the change, seed
+    0, against over 60 % untempered), which is its purpose, and these numbers are the jumps'."""
     with CaptureBundle.open(bundle) as b:
-        pf = ParticleFilter(model, b, b.camera,
-                            settings=FilterSettings(particles=300, relocate_share=0.0),
+        settings = FilterSettings(particles=300, relocate_share=0.0, likelihood_scale=1.0)
+        pf = ParticleFilter(model, b, b.camera, settings=settings,
                             rng=np.random.default_rng(seed))
         return pf.run(method=model.method, seed=seed)
 
