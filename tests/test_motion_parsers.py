@@ -91,3 +91,15 @@ def test_protocols_give_60hz_training_and_test_motions():
     assert moves.training_motions()[0].n_frames == 420 and moves.test_motion().n_frames == 150
     jogging = datasets.protocol("jogging")
     assert sum(m.n_frames for m in jogging.training_motions()) == 125 + 131 + 123
+
+
+def test_a_frame_range_is_refused_with_what_is_wrong_with_it():
+    """A reversed range is not "outside" the take (it was told so); one past the end is."""
+    from gpdmgraph.errors import InputError
+
+    walk = datasets.load("07_05")
+    with pytest.raises(InputError, match="5:2: the first frame is after the last"):
+        walk.select(5, 2)
+    with pytest.raises(InputError, match=f"outside 1:{walk.n_frames}"):
+        walk.select(2, walk.n_frames + 1)
+    assert walk.select(2, 5).n_frames == 4

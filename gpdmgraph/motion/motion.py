@@ -59,6 +59,9 @@ class Motion:
 
     def select(self, first: int, last: int) -> Motion:
         """Frames first..last, 1-based and inclusive, counted at the current frame rate."""
+        if first > last:
+            raise InputError(f"frames {first}:{last}: the first frame is after the last",
+                             path=self.source)
         if not 1 <= first <= last <= self.n_frames:
             raise InputError(
                 f"frames {first}:{last} are outside 1:{self.n_frames}", path=self.source)
