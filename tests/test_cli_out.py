@@ -36,3 +36,30 @@ def test_help_says_missing_folders_are_made(command: str) -> None:
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices[command]
     out = next(a for a in sub._actions if "--out" in a.option_strings)
     assert "missing folders above it are made" in out.help
+
+
+def test_an_output_already_there_is_kept_unless_overwrite_is_given(tmp_path: Path, capsys):
+    """A bundle, model or run at --out is refused before anything runs (a bundle rendered
+    again under a run left the run on another video); --overwrite replaces it."""
+    bundle = tmp_path / "walk-test"
+    assert main(["render", "07_05", "--frames", "1:3", "--out", str(bundle)]) == 0
+    video = (bundle / "video.mp4").read_bytes()
+    capsys.readouterr()
+    assert main(["render", "07_05", "--frames", "1:5", "--out", str(bundle)]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (bundle / "video.mp4").read_bytes() == video
+    assert main(["render", "07_05", "--frames", "1:5", "--out", str(bundle), "--overwrite"]) == 0
+    assert (bundle / "video.mp4").read_bytes() != video
+
+    model = tmp_path / "walk.gpdmgraph.npz"
+    model.write_bytes(b"kept")
+    run = tmp_path / "walk"
+    (tmp_path / "walk.run.json").write_text("{}")
+    for argv in (["train", "07_01", "--method", "graph", "--out", str(model)],
+                 ["track", str(bundle), "--model", str(model), "--out", str(run)]):
+        capsys.readouterr()
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "exists; give --overwrite to replace it" in err, err
+    assert model.read_bytes() == b"kept"
+    assert (tmp_path / "walk.run.json").read_text() == "{}"

@@ -111,8 +111,25 @@ def check_arguments(args: argparse.Namespace) -> list[Path]:
                 check_text(item, flag, max_len=4096)
     out = getattr(args, "out", None)
     if isinstance(out, str):
+        if not getattr(args, "overwrite", True):
+            check_not_replacing(Path(out), args.command)
         return check_output(Path(out), OUTPUT_KINDS.get(args.command, "file"))
     return []
+
+
+def check_not_replacing(path: Path, command: str) -> None:
+    """Refuse an ``--out`` that would replace a bundle, model or run already there (other runs
+    may refer to it: a bundle rendered again under a run leaves the run on another video)."""
+    from gpdmgraph.track.run import run_paths
+
+    if command == "track":
+        existing = [p for p in run_paths(path) if p.exists()]
+    elif command == "render":
+        existing = [path] if path.is_dir() and any(path.iterdir()) else []
+    else:
+        existing = [path] if path.is_file() else []
+    if existing:
+        raise InputError(f"--out {existing[0]} exists; give --overwrite to replace it", path)
 
 
 def check_output(path: Path, kind: str) -> list[Path]:

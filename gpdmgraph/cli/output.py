@@ -30,6 +30,12 @@ def emit(result: dict, as_json: bool) -> None:
         print(f"{key:<{width}}  {shown}")
 
 
+def add_overwrite_flag(parser: Any, what: str) -> None:
+    """``--overwrite``: without it a command refuses an ``--out`` that already holds ``what``."""
+    parser.add_argument("--overwrite", action="store_true",
+                        help=f"replace {what} already at --out (without it the command refuses)")
+
+
 def add_json_flag(parser: Any) -> None:
     """The ``--json`` flag every result-printing command takes."""
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")

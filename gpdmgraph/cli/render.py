@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from gpdmgraph.cli.common import add_mocap_options, load_mocap
-from gpdmgraph.cli.output import add_json_flag, progress_callback
+from gpdmgraph.cli.output import add_json_flag, add_overwrite_flag, progress_callback
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.vision.camera import Camera
 
@@ -27,6 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", metavar="BUNDLE", required=True,
                         help="bundle folder to write; missing folders above it are made (and "
                              "said so)")
+    add_overwrite_flag(parser, "a bundle")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 

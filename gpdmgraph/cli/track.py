@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from gpdmgraph.cli.output import add_json_flag, progress_callback
+from gpdmgraph.cli.output import add_json_flag, add_overwrite_flag, progress_callback
 from gpdmgraph.errors import InputError
 from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import METHODS, InitialPose, track_bundle, track_result
@@ -93,6 +93,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", metavar="RUN", required=True,
                         help="run name: writes RUN.run.npz and RUN.run.json; missing folders "
                              "above it are made (and said so)")
+    add_overwrite_flag(parser, "a run")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 

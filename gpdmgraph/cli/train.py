@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph.cli.common import add_mocap_options, load_mocap
-from gpdmgraph.cli.output import add_json_flag, progress_callback
+from gpdmgraph.cli.output import add_json_flag, add_overwrite_flag, progress_callback
 from gpdmgraph.errors import InputError
 from gpdmgraph.gp import GPDM
 from gpdmgraph.graph import GPDMGraph, Model, learn_graph, learn_single
@@ -66,6 +66,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", required=True, metavar="MODEL",
                         help=f"model file to write (conventionally *{SUFFIX}); missing folders "
                              "above it are made (and said so)")
+    add_overwrite_flag(parser, "a model file")
     add_json_flag(parser)
     parser.set_defaults(func=run)
 
