@@ -10,6 +10,36 @@ Printed for each tag: per protocol and method the mean before -> after, after - 
 (same cell and filter seed) with a 95 % bootstrap interval, runs better, failed runs (some frame
 > 150 mm) before -> after; then, with the tag on for all three methods, graph - switching and
 graph - GPDM paired, and #12's targets.
+
+Measured on 2026-12-21 on /work/t2/results (Table 3 of 58247b3; the base re-tracks its 90 saved
+cells to the bit), 10 cells x 2 filter seeds, ``--filter likelihood_scale=S`` (tags s075, s05,
+s025) or ``annealing_layers=3`` (ann3); mm, after - before [95 %], failed runs of 20 before ->
+after where they change (every gesture run fails in every row):
+
+  protocol method     base  s075                s05                 s025
+  walking  graph      28.3  -1.4 [-2.1, -0.6]   -2.2 [-3.0, -1.5]   -2.7 [-3.6, -1.9]
+  walking  switching  26.6  -0.9 [-1.6, -0.4]   -2.3 [-2.9, -1.7]   -3.6 [-4.3, -3.0]
+  walking  gpdm       32.5  -0.0 [-1.4, +1.3]   -0.8 [-2.1, +0.6]   -1.3 [-3.7, +0.9]
+  jogging  graph      56.4  -2.2 [-6.2, +2.0]   -6.0 [-9.5, -2.5]   -4.8 [-7.7, -2.2]
+                            (3 -> 3)            (3 -> 0)            (3 -> 0)
+  jogging  switching  53.4  +1.1 [-3.4, +6.2]   -2.9 [-6.0, +0.7]   -0.2 [-2.9, +2.1]
+                            (1 -> 2)            (1 -> 1)            (1 -> 0)
+  jogging  gpdm       54.5  -0.5 [-5.6, +4.4]   -4.9 [-10.7, +1.3]  -6.5 [-10.7, -3.1]
+                            (5 -> 4)            (5 -> 1)            (5 -> 0)
+  gesture  graph     205.7  +58.7 [+25, +93]    +72.0 [+22, +125]   +89.8 [+50, +132]
+  gesture  switching 182.6  +26.6 [-18, +68]    +60.2 [+3, +119]    +113 [+61, +165]
+  gesture  gpdm      142.6  +30.3 [+8, +52]     +50.8 [+29, +76]    +133 [+95, +169]
+
+  ann3     walking graph +3.0 [+1.3, +4.6], switching +3.0 [+1.8, +4.1]; jogging graph +2.6
+           [-1.1, +6.3] (3 -> 5), switching +7.8 [+2.6, +13.6] (1 -> 9), GPDM +5.2 [-1.2,
+           +11.2] (5 -> 8); gesture graph +10.4 [-22.6, +45.3], switching -25.9 [-51.6,
+           -5.1], GPDM +23.6 [-2.6, +57.1].
+
+Flatter weights help the root on walking and jogging (jogging graph root 39.4 -> 29.1 mm at
+0.5, pose 38.5 -> 39.0) and cost gesture at every scale below 1 (scale 1.5 on gesture: graph
+-7.0 [-36.6, +20.2], switching -16.0 [-47.8, +15.4], GPDM +15.3 [-0.2, +31.0]). Across takes
+(walking_across_takes) 0.5 costs the switching GPDM +4.6 [+1.0, +8.6], failed 1 -> 10.
+Annealing (3 layers, rate 0.5) is worse everywhere but gesture's switching GPDM.
 """
 
 from __future__ import annotations
