@@ -5,16 +5,20 @@
 
 ``RUNS`` holds ``benchmarks/retrack.py --out`` files named ``PROTOCOL-METHOD-TAG.json``, e.g.
 ``retrack.py /work/t2/results walking graph --seeds 0 1 2 3 4 5 6 7 8 9 --repeats 2 --filter
-likelihood_scale=0.5 --out RUNS/walking-graph-s05.json`` (the base without ``--filter``).
+likelihood_scale=0.5 lost_likelihood_scale=0.5 --out RUNS/walking-graph-s05.json`` (the base
+with ``--filter likelihood_scale=1``: since 5e6cc62 the default tempers by 0.5 while the body
+looks tracked and not while it looks lost, ``lost_likelihood_scale=1``).
 Printed for each tag: per protocol and method the mean before -> after, after - before paired
 (same cell and filter seed) with a 95 % bootstrap interval, runs better, failed runs (some frame
 > 150 mm) before -> after; then, with the tag on for all three methods, graph - switching and
 graph - GPDM paired, and #12's targets.
 
-Measured on 2026-12-21 on /work/t2/results (Table 3 of 58247b3; the base re-tracks its 90 saved
-cells to the bit), 10 cells x 2 filter seeds, ``--filter likelihood_scale=S`` (tags s075, s05,
-s025) or ``annealing_layers=3`` (ann3); mm, after - before [95 %], failed runs of 20 before ->
-after where they change (every gesture run fails in every row):
+Measured on 2026-12-21 on /work/t2/results (Table 3 of 58247b3; the base, untempered, re-tracks
+its 90 saved cells to the bit) with the code before 5e6cc62, 10 cells x 2 filter seeds; tempered
+in every frame, ``--filter likelihood_scale=S lost_likelihood_scale=S`` on today's code (tags
+s075, s05, s025; checked to the bit on gesture graph cells 0-1), or untempered with
+``annealing_layers=3 likelihood_scale=1`` (ann3); mm, after - before [95 %], failed runs of 20
+before -> after where they change (every gesture run fails in every row):
 
   protocol method     base  s075                s05                 s025
   walking  graph      28.3  -1.4 [-2.1, -0.6]   -2.2 [-3.0, -1.5]   -2.7 [-3.6, -1.9]
@@ -39,7 +43,11 @@ Flatter weights help the root on walking and jogging (jogging graph root 39.4 ->
 0.5, pose 38.5 -> 39.0) and cost gesture at every scale below 1 (scale 1.5 on gesture: graph
 -7.0 [-36.6, +20.2], switching -16.0 [-47.8, +15.4], GPDM +15.3 [-0.2, +31.0]). Across takes
 (walking_across_takes) 0.5 costs the switching GPDM +4.6 [+1.0, +8.6], failed 1 -> 10.
-Annealing (3 layers, rate 0.5) is worse everywhere but gesture's switching GPDM.
+Annealing (3 layers, rate 0.5) is worse everywhere but gesture's switching GPDM. Tempered by 0.5
+with mixture resampling (``mixture_resampling=1 mixture_floor=0.02 mixture_switch=0.05``, tag
+mixs05; the one GPDM as s05): graph / switching / GPDM walking 24.5 / 23.6 / 31.8, jogging 49.1
+/ 49.7 / 49.6 (failed 0 / 0 / 1), gesture 207.9 / 207.8 / 193.4; graph - switching +0.9 [+0.5,
++1.3], -0.6 [-2.8, +1.4], +0.0 [-41.8, +42.1]: no interval below 0.
 """
 
 from __future__ import annotations

@@ -5,10 +5,17 @@
 
 Each cell's render is tracked once with its saved model and filter seed (the experiment's own,
 as ``benchmarks/retrack.py`` repeat 0), the filter settings changed by ``--filter`` (e.g.
-``likelihood_scale=0.5``). Printed per block of ``--block`` frames, as means over the cells:
-the effective sample size (1 / sum of squared weights after the likelihood, before resampling;
-of 1000 particles), the weighted mean speed scale of the particles, and the 15-marker error;
-then the whole run's.
+``likelihood_scale=1`` for the untempered filter). Printed per block of ``--block`` frames, as
+means over the cells: the effective sample size (1 / sum of squared weights after the
+likelihood, before resampling; of 1000 particles), the weighted mean speed scale of the
+particles, and the 15-marker error; then the whole run's.
+
+Measured on 2026-12-21 (/work/t2/results, jogging, 10 cells, the code before 5e6cc62, so
+untempered by default), whole run: ESS / mean speed scale / error mm, untempered -> tempered by
+0.5 in every frame: graph 390 / 0.932 / 56.4 -> 617 / 0.970 / 49.7, switching 363 / 0.990 /
+52.6 -> 570 / 0.960 / 51.4, GPDM 382 / 0.963 / 56.3 -> 622 / 0.930 / 51.4; the gain is in frames
+30-59 and 90-126, frames 0-29 cost 3-6 mm more for all three. ``annealing_layers=3``: graph 615
+/ 0.959 / 58.2, switching 610 / 0.958 / 63.7 (frames 90-119: 102.5 mm against 71.7).
 """
 
 from __future__ import annotations
