@@ -61,4 +61,9 @@ def resampling_rule(settings: dict, n_particles: int) -> tuple[float, str]:
     threshold ESS < P: every frame is below it."""
     layers = int(settings.get("annealing_layers", 1) or 1)
     extra = f", and between its {layers} annealing layers" if layers > 1 else ""
-    return float(n_particles), f"resampled when ESS < {n_particles}: every frame{extra}"
+    rule = f"resampled when ESS < {n_particles}: every frame{extra}"
+    tracked = float(settings.get("likelihood_scale", 1.0))   # runs before tempering: 1
+    lost = float(settings.get("lost_likelihood_scale", 1.0))
+    if tracked != 1.0 or lost != 1.0:
+        rule += f"; weights by likelihood^{tracked:g} (tracked), ^{lost:g} (lost)"
+    return float(n_particles), rule

@@ -238,6 +238,9 @@ def test_weight_histogram_and_plot_settings() -> None:
     threshold, rule = resampling_rule({}, 200)
     assert threshold == 200 and "every frame" in rule
     assert "3 annealing layers" in resampling_rule({"annealing_layers": 3}, 200)[1]
+    assert "likelihood^" not in rule   # a run from before tempering, or an untempered one
+    tempered = resampling_rule({"likelihood_scale": 0.5, "lost_likelihood_scale": 1.0}, 200)[1]
+    assert "likelihood^0.5 (tracked), ^1 (lost)" in tempered
     scales = fixed_scales((0, 29), (0, 120))
     assert scales["x"] == {"time": False, "auto": False, "range": [0.0, 29.0]}
     assert scales["y"]["range"] == [0.0, 120.0] and scales["y"]["auto"] is False
