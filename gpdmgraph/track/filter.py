@@ -123,11 +123,12 @@ class FilterSettings:
     """Standard deviation (rad) of the initial particles' headings around the start."""
     likelihood_scale: float = 0.5
     """Multiplies the log-likelihood while the body looks tracked (an inverse temperature:
-    below 1 flattens the weights, so that a space or pose the last frames disfavoured by a
-    little keeps particles). The outline likelihood counts many pixels as independent and is
+    below 1 flattens the weights and keeps more particles alive: measured, it is their roots
+    that gain, not the spaces). The outline likelihood counts many pixels as independent and is
     over-confident; see ``lost_likelihood_scale`` for the frames where it should not be
     flattened. 0.5 against the paper's 1 (paired on Table 3's cells, README, Tracking): every
-    method better on walking and jogging (the graph by 2.2 and 6.0 mm) and on gesture."""
+    method better on walking and jogging (the graph by 2.2 and 6.0 mm), gesture within the
+    spread (every interval crosses 0), and the switching GPDM worse across takes."""
     lost_likelihood_scale: float = 1.0
     """Multiplies the log-likelihood in a frame that follows one where the body looked lost
     (the relocation's share above 0, see ``relocate_adaptive``): a search needs the sharp
