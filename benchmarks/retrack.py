@@ -4,7 +4,9 @@ Run: ``python benchmarks/retrack.py RESULTS PROTOCOL METHOD --seeds 0 1 2 ... [-
 [--set KEY=VALUE ...] [--filter KEY=VALUE ...] [--out FILE.json] [--against OTHER.json]``, with
 ``RESULTS`` the folder of a ``gpdmgraph experiment tracking --out RESULTS`` run. Each cell's render
 is tracked with that cell's saved model (its ``TransitionSettings`` fields replaced by ``--set``,
-e.g. ``--set jump_rate=0``), the experiment's filter settings (1000 particles; numeric fields
+e.g. ``--set jump_rate=0``), the filter the experiment recorded for the cell (particles,
+mixture and likelihood temperature; a results folder written before 5e6cc62 records the
+untempered filter, so its cells re-track to the bit without ``--filter``; numeric fields
 replaced by ``--filter``, e.g. ``--filter heading_noise_rad=0.03``) and R filter seeds (the
 cell's seed, then seed + 1000, + 2000, ...), so that runs pair up across settings and across
 code versions. Training is not repeated: a run takes a few seconds, and the filter's seeds, not
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph.experiments.statistics import bootstrap_interval
-from gpdmgraph.experiments.tracking import FAILURE_MM
+from gpdmgraph.experiments.tracking import FAILURE_MM, recorded_filter
 from gpdmgraph.graph import dynamics_for
 from gpdmgraph.graph.io import load_model
 from gpdmgraph.graph.spaces import TransitionSettings
@@ -93,8 +95,10 @@ def main() -> None:
     args = parser.parse_args()
     changes = overrides(args.settings, TransitionSettings, "--set")
     filter_changes = overrides(args.filter_settings, FilterSettings, "--filter")
-    filter_settings = FilterSettings(particles=1000, **filter_changes)
     cells = args.results / "cells"
+    recorded = recorded_filter(json.loads(
+        (cells / f"{args.protocol}-{args.method}-s{args.seeds[0]}.json").read_text()))
+    filter_settings = replace(FilterSettings(**recorded), **filter_changes)
     kind = "gpdm" if args.method == "gpdm" else "graph"
     rows = []
     for seed in args.seeds:

@@ -105,12 +105,18 @@ def _filter_key(settings: FilterSettings) -> dict[str, Any]:
             "lost_likelihood_scale": settings.lost_likelihood_scale}
 
 
-def _cached(path: Path, settings: FilterSettings) -> dict[str, Any]:
-    """A finished result, if it was tracked with ``settings`` (results written before the key
-    existed were tracked with the then default filter at their particle count, untempered)."""
-    result = json.loads(path.read_text())
+def recorded_filter(result: dict[str, Any]) -> dict[str, Any]:
+    """The filter a result was tracked with, as :func:`filter_settings` fields (results written
+    before the key existed were tracked with the then default filter at their particle count,
+    untempered)."""
     old_default = _filter_key(FilterSettings(particles=result["particles"], **UNTEMPERED))
-    made = {**UNTEMPERED, **result.get("filter", old_default)}
+    return {**UNTEMPERED, **result.get("filter", old_default)}
+
+
+def _cached(path: Path, settings: FilterSettings) -> dict[str, Any]:
+    """A finished result, if it was tracked with ``settings``."""
+    result = json.loads(path.read_text())
+    made = recorded_filter(result)
     if made != _filter_key(settings):
         raise InputError(f"{path}: this result was tracked with {made}, not with "
                          f"{_filter_key(settings)}; give the experiment another --out")
