@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -88,3 +89,17 @@ def test_a_result_written_before_tempering_is_read_as_untempered(tmp_path):
         assert _cached(path, filter_settings(30, likelihood_scale=1.0))["mean_error_mm"] == 31.0
         with pytest.raises(InputError, match="walking-gpdm-s0.json"):
             _cached(path, filter_settings(30))
+
+
+def test_a_results_folder_moved_elsewhere_still_reports(tmp_path):
+    """Results record their run file's path as written; read back, a result's run is the one
+    beside it, so a copied or moved results folder reports (it failed naming the old path)."""
+    import shutil
+
+    from gpdmgraph.experiments.tracking import collect, run_cell
+
+    [result] = run_cell(Cell("walking", 0), tmp_path / "here", particles=30, methods=("gpdm",))
+    shutil.move(tmp_path / "here", tmp_path / "there")
+    [moved] = collect(tmp_path / "there")
+    assert moved["run"] == str(tmp_path / "there" / "cells" / "walking-gpdm-s0.run.npz")
+    assert Path(moved["run"]).is_file() and not Path(result["run"]).exists()

@@ -231,9 +231,16 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
 
 
 def collect(out_dir: str | Path) -> list[dict[str, Any]]:
-    """Every finished cell result in ``out_dir``."""
-    return [json.loads(p.read_text()) for p in sorted((Path(out_dir) / "cells").glob("*.json"))
-            if not p.name.endswith(".run.json")]
+    """Every finished cell result in ``out_dir``, its run file read from beside it (so that a
+    results folder moved or copied elsewhere still reports)."""
+    results = []
+    for path in sorted((Path(out_dir) / "cells").glob("*.json")):
+        if path.name.endswith(".run.json"):
+            continue
+        result = json.loads(path.read_text())
+        result["run"] = str(path.with_name(Path(result["run"]).name))
+        results.append(result)
+    return results
 
 
 def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]:
