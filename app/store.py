@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 
 from gpdmgraph.validate import text_problem
@@ -29,6 +30,10 @@ MAX_ID = 1024
 """Longest run id stored with an annotation."""
 INT64_MAX = 2**63 - 1
 FIELDS = ("id", "run", "frame", "frame_end", "label", "note", "created", "updated")
+CSV_FIELDS = ("id", "run", "frame", "frame_end", "label", "note", "created_utc", "updated_utc")
+"""The CSV export's columns: the times as ISO 8601 UTC text (``2026-12-22T01:02:03Z``), under
+names of their own so a reader of the old export (seconds since 1970 under ``created``) fails
+on the name instead of misreading the value. The database keeps seconds, as it always has."""
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS annotations (
@@ -245,17 +250,25 @@ class AnnotationStore:
         return True
 
     def to_csv(self, run: str | None = None) -> str:
-        """The annotations as CSV text with a header row (columns :data:`FIELDS`)."""
+        """The annotations as CSV text with a header row (columns :data:`CSV_FIELDS`; times
+        in ISO 8601 UTC, whole seconds)."""
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(FIELDS)
+        writer.writerow(CSV_FIELDS)
         for item in self.list(run):
             row = item.to_dict()
+            row["created"], row["updated"] = iso_utc(item.created), iso_utc(item.updated)
             writer.writerow(["" if row[k] is None else row[k] for k in FIELDS])
         return buffer.getvalue()
 
     def to_json(self, run: str | None = None) -> str:
         return json.dumps([a.to_dict() for a in self.list(run)], indent=1)
+
+
+def iso_utc(seconds: float) -> str:
+    """Seconds since 1970 as ISO 8601 UTC text to the second, e.g. ``2026-12-22T01:02:03Z``."""
+    moment = datetime.fromtimestamp(seconds, tz=UTC)
+    return moment.strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def _storable_id(annotation_id: object) -> bool:

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import multiprocessing
 import os
+import re
+import sqlite3
 import threading
+import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 import pytest
@@ -100,6 +106,35 @@ def test_csv_and_json_exports(tmp_path: Path) -> None:
     store.add({"run": "r", "frame": 2, "frame_end": 4, "label": "transition", "note": 'a, "b"'})
     store.add({"run": "s", "frame": 0, "label": "tracking lost"})
     text = store.to_csv("r")
-    assert text.splitlines()[0] == "id,run,frame,frame_end,label,note,created,updated"
+    assert text.splitlines()[0] == \
+        "id,run,frame,frame_end,label,note,created_utc,updated_utc"
     assert text.splitlines()[1].startswith('1,r,2,4,transition,"a, ""b"""')
     assert [a["run"] for a in json.loads(store.to_json())] == ["r", "s"]
+
+
+def test_csv_times_are_iso_utc_and_an_old_database_reads(tmp_path: Path) -> None:
+    """The export's times are ISO 8601 UTC (they were raw seconds since 1970); a database
+    written before (times as REAL seconds, the same table) reads and exports the same way."""
+    path = tmp_path / "old.sqlite"
+    db = sqlite3.connect(path)
+    db.executescript("""CREATE TABLE annotations (
+        id INTEGER PRIMARY KEY AUTOINCREMENT, run TEXT NOT NULL,
+        frame INTEGER NOT NULL CHECK (frame >= 0),
+        frame_end INTEGER CHECK (frame_end IS NULL OR frame_end >= frame),
+        label TEXT NOT NULL CHECK (length(label) > 0), note TEXT NOT NULL DEFAULT '',
+        created REAL NOT NULL, updated REAL NOT NULL);""")
+    db.execute("INSERT INTO annotations (run, frame, frame_end, label, note, created, updated) "
+               "VALUES ('r', 3, NULL, 'lost', '', 1797901323.75, 1797901384.0)")
+    db.commit()
+    db.close()
+    store = AnnotationStore(path)
+    rows = list(csv.DictReader(io.StringIO(store.to_csv())))
+    assert rows == [{"id": "1", "run": "r", "frame": "3", "frame_end": "", "label": "lost",
+                     "note": "", "created_utc": "2026-12-22T01:02:03Z",
+                     "updated_utc": "2026-12-22T01:03:04Z"}]
+    assert store.list()[0].created == 1797901323.75  # the API's JSON keeps the seconds
+    store.add({"run": "r", "frame": 5, "label": "new"})
+    stamp = list(csv.DictReader(io.StringIO(store.to_csv())))[1]["created_utc"]
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", stamp)
+    assert abs(datetime.strptime(stamp, "%Y-%m-%dT%H:%M:%SZ").replace(
+        tzinfo=UTC).timestamp() - time.time()) < 5
