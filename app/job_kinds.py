@@ -9,7 +9,8 @@ a free name (``runs/walking-test-graph-seed0.run.npz``, then ``...-2.run.npz``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Literal
 
@@ -20,7 +21,9 @@ from app.exports import overlay_path, overlay_video
 from app.jobs import JobKind, JobParamError, Report
 from app.runs import MODEL_SUFFIX, RUN_SUFFIX, PathOutsideError, Registry, inside
 from gpdmgraph import datasets
-from gpdmgraph.errors import InputError
+from gpdmgraph.errors import InputError, ModelFileError
+from gpdmgraph.gp.io import read_npz
+from gpdmgraph.graph.io import read_header
 
 FRAMES_PATTERN = r"^\d*:\d*$"
 Taken = Callable[[Path], bool]
@@ -175,6 +178,85 @@ def _check_distinct(data_dir: Path, names: list[str], field: str) -> None:
         seen[key] = name
 
 
+def _check_frames(data_dir: Path, names: list[str], frames: str | None, fps: float) -> None:
+    """Each take loads and holds the frame range, checked before a job starts: the error is
+    under the field the user filled (``mocap``, ``frames``), not a failed job's line."""
+    for name in names:
+        try:
+            motion = pipeline.load(data_dir, name, fps)
+        except InputError as exc:
+            raise JobParamError([("mocap", web_words(str(exc), data_dir))]) from None
+        if not frames:
+            continue
+        try:
+            motion = pipeline.frames_of(motion, frames)
+        except InputError:
+            raise JobParamError([("frames", f"frames {frames} are outside {name}'s "
+                                            f"1:{motion.n_frames} (at {fps:g} fps)")]) from None
+
+
+def _model_method(data_dir: Path, value: str) -> str:
+    """The method a model file was learned with (``graph`` or ``gpdm``), from its header."""
+    try:
+        return str(read_header(read_npz(inside(data_dir, value), ModelFileError))["method"])
+    except ModelFileError as exc:
+        raise JobParamError([("model", f"{value} is not a model this app can read: "
+                                       f"{web_words(str(exc), data_dir)}")]) from None
+
+
+def _check_method(data_dir: Path, p: TrackParams, bundle_dir: Path) -> None:
+    """The method fits the model and the bundle, before a job starts (a job failed saying
+    ``--method graph needs a model trained with --method graph`` or ``--init-pose``: flags the
+    jobs page does not have)."""
+    has_truth = (bundle_dir / "truth.npz").is_file()
+    if p.method == "truth":
+        if not has_truth:
+            raise JobParamError([("method", f"method 'truth' replays the capture's true poses, "
+                                            f"and {p.bundle} has no truth.npz")])
+        return
+    if not has_truth:
+        raise JobParamError([("bundle", f"{p.bundle} has no truth.npz (your own video): the "
+                                        "filter needs the first frame's pose, which this form "
+                                        "cannot give; track it on the command line with "
+                                        f"gpdmgraph track {p.bundle} --init-pose POSE.json "
+                                        "(README, Tracking your own video)")])
+    learned = _model_method(data_dir, p.model or "")
+    if learned == "gpdm" and p.method != "gpdm":
+        raise JobParamError([("method", f"method {p.method!r} needs a model learned with "
+                                        f"method 'graph'; {p.model} is one GPDM: choose method "
+                                        "'gpdm', or a graph model")])
+    if learned == "graph" and p.method == "gpdm":
+        raise JobParamError([("method", f"method 'gpdm' needs a model learned with method "
+                                        f"'gpdm'; {p.model} is a GPDM graph: choose method "
+                                        "'graph' or 'switching', or a one-GPDM model")])
+
+
+_FLAG = re.compile(r"--([a-z][a-z-]*)")
+_PHRASES = (
+    ("pass --skeleton ASF", "put its .asf beside it in the data folder"),
+    ("give an initial pose (--init-pose)", "the jobs page cannot give the first frame's pose: "
+                                           "track it on the command line with gpdmgraph track "
+                                           "--init-pose"),
+)
+
+
+def web_words(message: str, data_dir: Path, fields: Iterable[str] = ()) -> str:
+    """A library message in the jobs page's words: a path in the data folder as the path the
+    form takes, and a command-line flag as the form field it stands for (``--method gpdm`` ->
+    ``method gpdm``, ``--frames`` -> ``frames``, for the names in ``fields``), or, for a flag
+    the form has no field for, what to do instead."""
+    fields = set(fields)
+    root = str(Path(data_dir).resolve())
+    message = message.replace(root + "/", "").replace(root, ".")
+    for phrase, instead in _PHRASES:
+        message = message.replace(phrase, instead)
+
+    def field(match: re.Match) -> str:
+        key = match.group(1).replace("-", "_")
+        return key if key in fields else match.group(0)
+    return _FLAG.sub(field, message)
+
+
 def _check_suffix(value: str, suffix: str) -> None:
     if not value.endswith(suffix):
         raise JobParamError([("out", f"{value!r} must end with {suffix}")])
@@ -195,6 +277,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
     # -- render -----------------------------------------------------------------------------
     def resolve_render(p: RenderParams, taken: Taken) -> RenderParams:
         _check_mocap(data_dir, [p.mocap], "mocap")
+        _check_frames(data_dir, [p.mocap], p.frames, p.fps)
         if not p.out:
             stem = Path(p.mocap).stem + (f"-{p.frames.replace(':', '-')}" if p.frames else "")
             p.out = free_name(data_dir, "bundles", stem, "", taken)
@@ -210,6 +293,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
     def resolve_train(p: TrainParams, taken: Taken) -> TrainParams:
         _check_mocap(data_dir, p.mocap, "mocap")
         _check_distinct(data_dir, p.mocap, "mocap")
+        _check_frames(data_dir, p.mocap, p.frames, p.fps)
         if not p.out:
             stem = f"{p.method}-" + "-".join(Path(m).stem for m in p.mocap[:3])
             p.out = free_name(data_dir, "models", stem, MODEL_SUFFIX, taken)
@@ -225,7 +309,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
     # -- track ------------------------------------------------------------------------------
     def resolve_track(p: TrackParams, taken: Taken) -> TrackParams:
         try:
-            registry.bundle_dir(p.bundle)
+            bundle_dir = registry.bundle_dir(p.bundle)
         except PathOutsideError as exc:
             raise JobParamError([("bundle", str(exc))], status=403) from None
         except KeyError:
@@ -237,6 +321,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
                 raise JobParamError([("model", f"no model file {p.model!r} in the data folder")])
         elif p.method != "truth":
             raise JobParamError([("model", f"method {p.method!r} needs a model file")])
+        _check_method(data_dir, p, bundle_dir)
         if not p.out:
             stem = f"{Path(p.bundle).name}-{p.method}-seed{p.seed}"
             p.out = free_name(data_dir, "runs", stem, RUN_SUFFIX, taken)
@@ -283,14 +368,18 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
         return {"run": p.run, "file": out.relative_to(data_dir).as_posix(),
                 "download": download, "url": link(download)}
 
+    def words(params: type[BaseModel]) -> Callable[[str], str]:
+        return lambda message: web_words(message, data_dir, params.model_fields)
+
     return {
         "track": JobKind("Track a capture", TrackParams, run_track, resolve_track,
-                         lambda p: {"out": inside(data_dir, p.out)}),
+                         lambda p: {"out": inside(data_dir, p.out)}, words(TrackParams)),
         "train": JobKind("Learn a model", TrainParams, run_train, resolve_train,
-                         lambda p: {"out": inside(data_dir, p.out)}),
+                         lambda p: {"out": inside(data_dir, p.out)}, words(TrainParams)),
         "render": JobKind("Render a capture", RenderParams, run_render, resolve_render,
-                          lambda p: {"out": inside(data_dir, p.out)}),
-        "demo": JobKind("Make the demo", DemoParams, run_demo),
+                          lambda p: {"out": inside(data_dir, p.out)}, words(RenderParams)),
+        "demo": JobKind("Make the demo", DemoParams, run_demo, words=words(DemoParams)),
         "overlay": JobKind("Export the overlay video", OverlayParams, run_overlay,
-                           resolve_overlay, lambda p: {"run": overlay_path(data_dir, p.run)}),
+                           resolve_overlay, lambda p: {"run": overlay_path(data_dir, p.run)},
+                           words(OverlayParams)),
     }

@@ -61,7 +61,8 @@ class JobKind:
     file exists or a queued job will write it) and refuses those that are well typed but wrong
     here (a file that is not there) by raising :class:`JobParamError`;
     ``outputs(params)`` names the files the job will write, by field, which must not exist
-    unless ``params.overwrite``.
+    unless ``params.overwrite``; ``words(message)`` puts a failed job's error in the form's
+    words (a command-line flag as the field it stands for).
     """
 
     title: str
@@ -69,6 +70,7 @@ class JobKind:
     run: Callable[[Any, Report], dict]
     resolve: Callable[[Any, Callable[[Path], bool]], Any] | None = None
     outputs: Callable[[Any], dict[str, Path]] | None = None
+    words: Callable[[str], str] | None = None
 
     def form(self) -> dict:
         """What the jobs page builds its form from: the title and the JSON schema."""
@@ -230,7 +232,9 @@ class JobManager:
         except Cancelled:
             self._finish(job, "cancelled", error="cancelled")
         except InputError as exc:
-            self._finish(job, "failed", error=one_line(str(exc)))
+            words = self.kinds[job.kind].words
+            error = one_line(str(exc))
+            self._finish(job, "failed", error=error if words is None else words(error))
         except Exception as exc:  # a job's crash must not take the server down; keep the reason
             log.exception("job %s (%s) failed", job.id, job.kind)
             self._finish(job, "failed", error=one_line(f"{type(exc).__name__}: {exc}"))

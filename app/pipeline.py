@@ -17,13 +17,20 @@ from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.motion import parse_frames
 
 
-def _motion(data_dir: Path, mocap: str, fps: float, frames: str | None) -> Motion:
-    """A bundled motion by short name, or a mocap file inside the data folder."""
+def load(data_dir: Path, mocap: str, fps: float) -> Motion:
+    """A bundled motion by short name, or a mocap file inside the data folder, at ``fps``."""
     if mocap in datasets.names():
-        motion = datasets.load(mocap, fps=fps)
-    else:
-        motion = load_motion(inside(data_dir, mocap)).resample(fps)
+        return datasets.load(mocap, fps=fps)
+    return load_motion(inside(data_dir, mocap)).resample(fps)
+
+
+def frames_of(motion: Motion, frames: str | None) -> Motion:
+    """The frame range ``A:B`` (1-based, inclusive; all when empty) of a motion."""
     return parse_frames(str(frames) if frames else None, motion)
+
+
+def _motion(data_dir: Path, mocap: str, fps: float, frames: str | None) -> Motion:
+    return frames_of(load(data_dir, mocap, fps), frames)
 
 
 def render(data_dir: Path, mocap: str, out: str, frames: str | None = None, fps: float = 60.0,

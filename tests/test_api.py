@@ -347,16 +347,26 @@ def test_job_outputs_are_never_overwritten_unless_asked(client: TestClient,
 
 def test_a_failed_job_says_why_in_one_line(client: TestClient, data_dir: Path) -> None:
     (data_dir / "models/broken.gpdmgraph.npz").write_bytes(b"not a model")
-    try:
-        job = client.post("/api/jobs", json={"kind": "track", "params": {
+    shutil.copytree(data_dir / "bundles/small", data_dir / "bundles/broken")
+    (data_dir / "bundles/broken/video.mp4").write_bytes(b"not a video")
+    try:  # a model that is not one is refused before the job starts, under its field
+        refused = client.post("/api/jobs", json={"kind": "track", "params": {
             **GOOD_TRACK, "model": "models/broken.gpdmgraph.npz"}})
+        assert refused.status_code == 422
+        (error,) = refused.json()["detail"]
+        assert error["loc"] == ["body", "params", "model"]
+        assert error["msg"].startswith("models/broken.gpdmgraph.npz is not a model this app "
+                                       "can read: ")
+        job = client.post("/api/jobs", json={"kind": "track", "params": {
+            **GOOD_TRACK, "bundle": "bundles/broken"}})  # a video found broken as it runs
         assert job.status_code == 202
         failed = finished(client, job.json())
     finally:
         (data_dir / "models/broken.gpdmgraph.npz").unlink()
+        shutil.rmtree(data_dir / "bundles/broken")
     assert failed["state"] == "failed"
     assert "\n" not in failed["error"] and "Traceback" not in failed["error"]
-    assert "broken.gpdmgraph.npz" in failed["error"]
+    assert failed["error"].startswith("bundles/broken"), failed["error"]
     assert not list((data_dir / "runs").glob("small-graph-seed0*"))
 
 
