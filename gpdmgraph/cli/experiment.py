@@ -56,8 +56,8 @@ def add_tracking(subparsers: argparse._SubParsersAction) -> None:
                     "median, 95 % bootstrap interval, failure rate, the graph's paired "
                     "difference against each baseline; the generalisation protocols in a second "
                     "table), DIR/tracking_errors.png (Fig. 6) and DIR/tracking_transitions.png "
-                    "(Fig. 7). The default run (5 protocols x 10 seeds x 3 methods) took about 12 "
-                    "minutes on a 2-core machine; see the README.")
+                    "(Fig. 7). The default run (5 protocols x 10 seeds x 3 methods) took 10 "
+                    "minutes on a 2-core machine idle and 27 under load; see the README.")
     add_tracking_arguments(parser)
     add_json_flag(parser)
     parser.set_defaults(func=run_tracking)
