@@ -1,12 +1,19 @@
-"""``/api/uploads``: files (videos, mocap, camera JSON, images) stored in the data folder."""
+"""``/api/uploads``: files (videos, mocap, camera JSON, images) stored in the data folder.
+
+A video uploaded as ``.avi`` or ``.mov`` is stored as ``.mp4`` (:mod:`app.convert`), the only
+video a capture bundle reads; the original is not kept."""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, UploadFile
+from starlette.concurrency import run_in_threadpool
 
+from app.convert import CONVERTED, ConvertError, convert_to_mp4
 from app.guard import OutputGuard
 from app.routers.deps import State
 from app.runs import inside
@@ -27,7 +34,10 @@ async def upload(state: State, request: Request, file: UploadFile,
     """Store a file (a capture bundle's video, a mocap file, ...) in a folder of the data
     folder; refused with 413 over the size limit (nothing is kept then), with 409 when a file
     of that name exists and ``overwrite`` is not set, or when the file is in use (the
-    annotation database, a bundle or model of a run), overwrite or not."""
+    annotation database, a bundle or model of a run), overwrite or not. A video named
+    ``.avi`` or ``.mov`` is converted to ``.mp4`` of the same name, frame for frame at its
+    frame rate (the answer says ``converted_from``, ``frames`` and ``fps``); one OpenCV cannot
+    read is refused with 422."""
     limit = state.upload_limit_bytes
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
@@ -37,6 +47,8 @@ async def upload(state: State, request: Request, file: UploadFile,
         allowed = "|*".join(UPLOAD_KINDS[kind])
         raise HTTPException(400, f"a {kind} upload must be named *{allowed}, got "
                                  f"{file.filename!r}")
+    convert = kind == "video" and name.lower().endswith(CONVERTED)
+    original, name = name, (Path(name).stem + ".mp4" if convert else name)
     folder = inside(state.data_dir, dest)
     target = inside(state.data_dir, folder / name)
     blocker = next((p for p in (folder, *folder.parents) if p.exists()), None)
@@ -52,15 +64,45 @@ async def upload(state: State, request: Request, file: UploadFile,
     if target.exists() and not overwrite:
         raise exists
     folder.mkdir(parents=True, exist_ok=True)
+    if convert:
+        return await _converted(file, folder, target, original, overwrite, limit, state, exists)
     size = 0
     try:
         with atomic_path(target, replace=overwrite) as tmp, open(tmp, "wb") as handle:
-            while chunk := await file.read(1 << 20):
-                size += len(chunk)
-                if size > limit:
-                    raise HTTPException(413, f"upload is larger than the limit of {limit} "
-                                             "bytes")
-                handle.write(chunk)
+            size = await _receive(file, handle, limit)
     except FileExistsError:  # another upload of that name finished first: it stays
         raise exists from None
     return {"path": target.relative_to(state.data_dir).as_posix(), "bytes": size}
+
+
+async def _receive(file: UploadFile, handle, limit: int) -> int:
+    """Copy the upload into ``handle``; 413 once it passes ``limit`` bytes."""
+    size = 0
+    while chunk := await file.read(1 << 20):
+        size += len(chunk)
+        if size > limit:
+            raise HTTPException(413, f"upload is larger than the limit of {limit} bytes")
+        handle.write(chunk)
+    return size
+
+
+async def _converted(file: UploadFile, folder: Path, target: Path, original: str,
+                     overwrite: bool, limit: int, state, exists: HTTPException) -> dict:
+    """The upload received into a hidden temporary file beside the target, converted to the
+    target .mp4 (on a worker thread: it decodes every frame), and the temporary file removed."""
+    fd, name = tempfile.mkstemp(prefix=".upload-", suffix=Path(original).suffix, dir=folder)
+    received = Path(name)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            await _receive(file, handle, limit)
+        info = await run_in_threadpool(convert_to_mp4, received, target, original,
+                                       overwrite, limit)
+    except ConvertError as exc:
+        raise HTTPException(422, str(exc)) from None
+    except FileExistsError:
+        raise exists from None
+    finally:
+        received.unlink(missing_ok=True)
+    return {"path": target.relative_to(state.data_dir).as_posix(),
+            "bytes": target.stat().st_size, "converted_from": original,
+            "frames": info["frames"], "fps": info["fps"]}
