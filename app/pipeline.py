@@ -62,8 +62,8 @@ def track(data_dir: Path, bundle: str, model: str | None, out: str, method: str 
           particles: int = 1000, seed: int = 0,
           progress: Callable[[int, int], None] | None = None) -> Path:
     """Track a capture bundle with a model and save the run files."""
-    from gpdmgraph.track.filter import FilterSettings
     from gpdmgraph.track.session import track_bundle
+    from gpdmgraph.track.settings import FilterSettings
 
     bundle_dir = inside(data_dir, bundle)
     model_path = None if not model else inside(data_dir, model)

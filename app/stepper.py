@@ -54,8 +54,9 @@ class LiveStepper:
               training_frame: int | None = None) -> dict:
         """A fresh filter initialised at frame 0 of the run's capture, from the capture's true
         first pose, a given pose vector (D,), or the model's training frame (global index)."""
-        from gpdmgraph.track.filter import FilterSettings, ParticleFilter, fit_root
+        from gpdmgraph.track.filter import ParticleFilter, fit_root
         from gpdmgraph.track.session import make_dynamics
+        from gpdmgraph.track.settings import FilterSettings
         from gpdmgraph.vision.bundle import CaptureBundle
 
         if run.bundle_path is None:

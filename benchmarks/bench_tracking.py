@@ -53,7 +53,8 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
 
 def warm_up(model, bundle_path: Path, particles: int, frames: int = 10) -> None:
     """Track a few frames untimed (page faults, caches, compiled code loaded)."""
-    from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+    from gpdmgraph.track.filter import ParticleFilter
+    from gpdmgraph.track.settings import FilterSettings
     from gpdmgraph.vision.bundle import CaptureBundle
 
     with CaptureBundle.open(bundle_path) as bundle:
@@ -66,7 +67,8 @@ def warm_up(model, bundle_path: Path, particles: int, frames: int = 10) -> None:
 
 def track_once(model, bundle_path: Path, particles: int) -> dict:
     """One fresh filter (seed 0) over the bundle: wall and CPU ms per frame, stage ms, error."""
-    from gpdmgraph.track.filter import STAGES, FilterSettings, ParticleFilter
+    from gpdmgraph.track.filter import STAGES, ParticleFilter
+    from gpdmgraph.track.settings import FilterSettings
     from gpdmgraph.vision.bundle import CaptureBundle
 
     with CaptureBundle.open(bundle_path) as bundle:

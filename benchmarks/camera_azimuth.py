@@ -23,8 +23,8 @@ from gpdmgraph.experiments.tracking import train_model
 from gpdmgraph.graph.io import save_model
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import evaluate_run
-from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import track_bundle
+from gpdmgraph.track.settings import FilterSettings
 
 SEEDS = (0, 1, 2)
 

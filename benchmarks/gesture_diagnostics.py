@@ -37,7 +37,8 @@ from gpdmgraph.graph import dynamics_for
 from gpdmgraph.graph.io import load_model
 from gpdmgraph.motion.features import ROOT_TERMS
 from gpdmgraph.track.evaluate import marker_errors
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, fit_root, true_poses
+from gpdmgraph.track.filter import ParticleFilter, fit_root, true_poses
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.likelihood import likelihood_terms, log_likelihood
 

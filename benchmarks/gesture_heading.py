@@ -34,7 +34,8 @@ import numpy as np
 from gesture_diagnostics import open_cell, true_root_path, wrap
 from retrack import overrides
 
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses
+from gpdmgraph.track.filter import ParticleFilter, true_poses
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 

@@ -51,7 +51,8 @@ from gesture_diagnostics import open_cell, true_root_path
 
 from gpdmgraph.motion.distance import joint_weights
 from gpdmgraph.motion.features import ROOT_TERMS
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses
+from gpdmgraph.track.filter import ParticleFilter, true_poses
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.likelihood import log_likelihood
 

@@ -45,8 +45,9 @@ from gpdmgraph.graph.io import load_model  # noqa: E402
 from gpdmgraph.motion.level import ANKLE_MARKERS, floor_contacts, floor_plane  # noqa: E402
 from gpdmgraph.motion.skeleton import marker_indices  # noqa: E402
 from gpdmgraph.track.evaluate import error_split, marker_errors  # noqa: E402
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses  # noqa: E402
+from gpdmgraph.track.filter import ParticleFilter, true_poses  # noqa: E402
 from gpdmgraph.track.sanity import TruthReplay  # noqa: E402
+from gpdmgraph.track.settings import FilterSettings  # noqa: E402
 from gpdmgraph.vision.bundle import CaptureBundle  # noqa: E402
 
 METHODS = ("graph", "gpdm", "switching")

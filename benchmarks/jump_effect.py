@@ -50,7 +50,8 @@ from gpdmgraph.graph.io import load_model
 from gpdmgraph.graph.spaces import TransitionSettings
 from gpdmgraph.motion.skeleton import marker_error
 from gpdmgraph.track.evaluate import evaluate_run
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses
+from gpdmgraph.track.filter import ParticleFilter, true_poses
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 sys_resample = filter_module.systematic_resample

@@ -37,7 +37,8 @@ from gpdmgraph.graph import dynamics_for  # noqa: E402
 from gpdmgraph.graph.io import load_model  # noqa: E402
 from gpdmgraph.graph.spaces import TransitionSettings  # noqa: E402
 from gpdmgraph.track.evaluate import evaluate_run  # noqa: E402
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter  # noqa: E402
+from gpdmgraph.track.filter import ParticleFilter  # noqa: E402
+from gpdmgraph.track.settings import FilterSettings  # noqa: E402
 from gpdmgraph.vision.bundle import CaptureBundle  # noqa: E402
 
 

@@ -30,7 +30,7 @@ from retrack import paired, track_cell  # noqa: E402
 from gpdmgraph.experiments.tracking import FAILURE_MM  # noqa: E402
 from gpdmgraph.graph import dynamics_for  # noqa: E402
 from gpdmgraph.graph.io import load_model  # noqa: E402
-from gpdmgraph.track.filter import FilterSettings  # noqa: E402
+from gpdmgraph.track.settings import FilterSettings  # noqa: E402
 
 
 def similar_only(dynamics, below: float) -> None:

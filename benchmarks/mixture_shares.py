@@ -43,7 +43,8 @@ from gpdmgraph.experiments.tracking import nearest_training_spaces  # noqa: E402
 from gpdmgraph.graph import dynamics_for  # noqa: E402
 from gpdmgraph.graph.io import load_model  # noqa: E402
 from gpdmgraph.track.evaluate import marker_errors  # noqa: E402
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses  # noqa: E402
+from gpdmgraph.track.filter import ParticleFilter, true_poses  # noqa: E402
+from gpdmgraph.track.settings import FilterSettings  # noqa: E402
 from gpdmgraph.vision.bundle import CaptureBundle  # noqa: E402
 
 

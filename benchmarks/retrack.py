@@ -30,7 +30,8 @@ from gpdmgraph.graph import dynamics_for
 from gpdmgraph.graph.io import load_model
 from gpdmgraph.graph.spaces import TransitionSettings
 from gpdmgraph.track.evaluate import evaluate_run
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.filter import ParticleFilter
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 

@@ -35,9 +35,10 @@ from gpdmgraph import datasets
 from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import error_split, marker_errors
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, fit_root, true_poses
+from gpdmgraph.track.filter import ParticleFilter, fit_root, true_poses
 from gpdmgraph.track.sanity import TruthReplay
 from gpdmgraph.track.session import make_dynamics
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.body import BodyModel
 from gpdmgraph.vision.bundle import CaptureBundle
 from gpdmgraph.vision.calibrate import calibrate_body

@@ -53,7 +53,8 @@ from gpdmgraph.experiments.tracking import FAILURE_MM  # noqa: E402
 from gpdmgraph.graph import dynamics_for  # noqa: E402
 from gpdmgraph.graph.io import load_model  # noqa: E402
 from gpdmgraph.track.evaluate import error_split, marker_errors  # noqa: E402
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter  # noqa: E402
+from gpdmgraph.track.filter import ParticleFilter  # noqa: E402
+from gpdmgraph.track.settings import FilterSettings  # noqa: E402
 from gpdmgraph.vision.bundle import CaptureBundle  # noqa: E402
 
 WINDOW = 10

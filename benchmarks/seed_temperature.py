@@ -19,7 +19,8 @@ import numpy as np
 
 from gpdmgraph.graph import dynamics_for
 from gpdmgraph.graph.io import load_model
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.filter import ParticleFilter
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 

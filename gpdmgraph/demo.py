@@ -17,8 +17,8 @@ from gpdmgraph.graph import learn_model
 from gpdmgraph.graph.io import load_model, save_model
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.track.capture import render_motion
-from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import track_bundle
+from gpdmgraph.track.settings import FilterSettings
 
 Progress = Callable[[float, str], None]
 """progress(fraction done in [0, 1], what is happening)."""

@@ -8,13 +8,7 @@ from vision_fixtures import protocol_start
 
 from gpdmgraph.errors import BundleError
 from gpdmgraph.motion.features import RootStart
-from gpdmgraph.track.filter import (
-    STAGES,
-    FilterSettings,
-    ParticleFilter,
-    fit_root,
-    move_roots,
-)
+from gpdmgraph.track.filter import STAGES, ParticleFilter, fit_root, move_roots
 from gpdmgraph.track.resample import (
     effective_sample_size,
     log_sum_exp,
@@ -22,6 +16,7 @@ from gpdmgraph.track.resample import (
     systematic_resample,
 )
 from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 FRAMES = 24

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from vision_fixtures import protocol_start
 
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.filter import ParticleFilter
 from gpdmgraph.track.resample import effective_sample_size, normalise_log_weights
 from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.likelihood import log_likelihood
 
 FRAMES = 16

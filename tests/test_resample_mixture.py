@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from vision_fixtures import protocol_start
 
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.filter import ParticleFilter
 from gpdmgraph.track.resample import (
     mixture_resample,
     normalise_log_weights,
@@ -16,6 +16,7 @@ from gpdmgraph.track.resample import (
     systematic_resample,
 )
 from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.track.settings import FilterSettings
 
 
 def test_space_counts_keep_heads_without_a_floor_and_raise_plausible_spaces_to_it():

@@ -10,8 +10,9 @@ import pytest
 from vision_fixtures import protocol_start
 
 from gpdmgraph.track.evaluate import error_split
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.filter import ParticleFilter
 from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.body import ANKLES, BodyModel
 from gpdmgraph.vision.calibrate import calibrate_body
 

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from gpdmgraph.errors import RunFileError
-from gpdmgraph.track.filter import FilterSettings, FrameRecord
+from gpdmgraph.track.filter import FrameRecord
 from gpdmgraph.track.run import TrackingRun, run_paths
+from gpdmgraph.track.settings import FilterSettings
 
 
 class _Model:

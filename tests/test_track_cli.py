@@ -62,8 +62,8 @@ def test_a_capture_without_truth_needs_an_initial_pose(bundle, tmp_path, capsys)
 
 
 def test_root_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, capsys):
-    from gpdmgraph.track.filter import FilterSettings
     from gpdmgraph.track.run import TrackingRun
+    from gpdmgraph.track.settings import FilterSettings
 
     out = tmp_path / "still"
     assert main(["track", str(bundle), "--method", "truth", "--particles", "50",
@@ -85,8 +85,8 @@ def test_root_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, 
 
 
 def test_mixture_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, capsys):
-    from gpdmgraph.track.filter import FilterSettings
     from gpdmgraph.track.run import TrackingRun
+    from gpdmgraph.track.settings import FilterSettings
 
     out = tmp_path / "mixed"
     assert main(["track", str(bundle), "--method", "truth", "--particles", "50", "--mixture",

@@ -10,7 +10,8 @@ from gpdmgraph.graph import GPDMGraph, SwitchingGPDM, learn_graph
 from gpdmgraph.graph.segment import SegmentSettings
 from gpdmgraph.motion.features import FeatureSpec
 from gpdmgraph.track.capture import render_motion
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter
+from gpdmgraph.track.filter import ParticleFilter
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 FIRST, LAST = 41, 80

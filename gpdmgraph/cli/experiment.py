@@ -15,7 +15,7 @@ from gpdmgraph.cli.output import add_json_flag
 from gpdmgraph.errors import InputError
 from gpdmgraph.experiments import tracking
 from gpdmgraph.experiments.reconstruction import PROTOCOLS, run_experiment
-from gpdmgraph.track.filter import FilterSettings
+from gpdmgraph.track.settings import FilterSettings
 
 
 def add_reconstruction(subparsers: argparse._SubParsersAction) -> None:

@@ -7,8 +7,8 @@ import sys
 
 from gpdmgraph.cli.output import add_json_flag, add_overwrite_flag, progress_callback
 from gpdmgraph.errors import InputError
-from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.session import METHODS, InitialPose, track_bundle, track_result
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.vision.bundle import CaptureBundle
 
 

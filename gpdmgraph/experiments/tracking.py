@@ -30,9 +30,9 @@ from gpdmgraph.errors import InputError
 from gpdmgraph.experiments import statistics
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import evaluate_run
-from gpdmgraph.track.filter import FilterSettings
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.track.session import track_bundle
+from gpdmgraph.track.settings import FilterSettings
 
 PROTOCOLS = datasets.MAIN_PROTOCOLS + datasets.GENERALISATION_PROTOCOLS
 METHODS = ("graph", "gpdm", "switching")

@@ -15,9 +15,10 @@ import numpy as np
 
 from gpdmgraph.errors import BundleError, InputError
 from gpdmgraph.motion.features import RootStart
-from gpdmgraph.track.filter import FilterSettings, ParticleFilter, true_poses
+from gpdmgraph.track.filter import ParticleFilter, true_poses
 from gpdmgraph.track.run import TrackingRun
 from gpdmgraph.track.sanity import TruthReplay
+from gpdmgraph.track.settings import FilterSettings
 from gpdmgraph.validate import check_number, load_json
 from gpdmgraph.vision.bundle import CaptureBundle
 
