@@ -73,15 +73,20 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
     bones: dict[str, _Bone] = {}
     hierarchy: list[tuple[str, list[str], int]] = []
     section = ""
+    seen: list[str] = []
+    hierarchy_closed = False
+    last = 0
     bone: _Bone | None = None
     for number, raw in enumerate(lines, start=1):
         text = raw.split("#", 1)[0].strip()
         if not text:
             continue
+        last = number
         tokens = text.split()
         key = tokens[0].lower()
         if key.startswith(":"):
             section = key
+            seen.append(key)
             if key == ":name" or key == ":version":
                 continue
             continue
@@ -137,13 +142,23 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
                     raise MocapFormatError(f"unsupported bone dof {unknown[0]!r}", path, number)
                 if len(set(bone.dofs)) != len(bone.dofs):
                     raise MocapFormatError("a bone dof is listed twice", path, number)
-        elif section == ":hierarchy" and key not in ("begin", "end"):
+        elif section == ":hierarchy" and key == "end":
+            hierarchy_closed = True
+        elif section == ":hierarchy" and key != "begin":
             hierarchy.append((tokens[0], tokens[1:], number))
     if bone is not None:
-        raise MocapFormatError("bone without its 'end' (file truncated?)", path, bone.line)
+        named = f"the bone {bone.name!r}" if bone.name else "a bone"
+        raise MocapFormatError(f"the file ends at line {last} inside {named} (begun at line "
+                               f"{bone.line}), before its 'end' (truncated?)", path, last)
     if not bones:
+        if seen and seen[-1] == ":bonedata":
+            raise MocapFormatError(f"the file ends at line {last} in :bonedata, before its "
+                                   "first bone (truncated?)", path, last)
+        if seen and ":bonedata" not in seen:
+            raise MocapFormatError(f"the file ends at line {last} in {seen[-1]}, before "
+                                   ":bonedata (truncated?)", path, last)
         raise MocapFormatError("no :bonedata section with bones: not an ASF file", path,
-                               len(lines))
+                               last or 1)
     if not root_order:
         raise MocapFormatError(":root has no 'order' line", path, len(lines))
     mm = 25.4 / length_unit
@@ -159,6 +174,13 @@ def parse_asf(path: str | Path) -> AsfSkeleton:
                                        path, number)
             parent_of[child] = parent
     orphans = [b for b in bones if b not in parent_of]
+    if orphans and ":hierarchy" not in seen:
+        raise MocapFormatError(f"the file ends at line {last} after :bonedata, before "
+                               ":hierarchy (truncated?)", path, last)
+    if orphans and not hierarchy_closed:
+        raise MocapFormatError(f"the file ends at line {last} inside :hierarchy, before its "
+                               f"'end' (truncated?): bone {orphans[0]!r} has no parent yet",
+                               path, last)
     if orphans:
         raise MocapFormatError(f"bone {orphans[0]!r} is not in the :hierarchy", path,
                                bones[orphans[0]].line)
@@ -224,8 +246,13 @@ def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> M
     frame_numbers: list[int] = []
     frame_lines: list[int] = []
     current: dict[str, list[float]] | None = None
+    header = False
+    last = 0
     for number, raw in enumerate(lines, start=1):
         text = raw.strip()
+        if text:
+            last = number
+        header = header or text.startswith(":")
         if not text or text.startswith("#") or text.startswith(":"):
             continue
         tokens = text.split()
@@ -247,18 +274,28 @@ def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> M
         if name in current:
             raise MocapFormatError(f"bone {name!r} is given twice in one frame", path, number)
         if len(values) != expected[name]:
+            cut = " (the file ends there: cut short?)" if len(values) < expected[name] and \
+                not any(rest.strip() for rest in lines[number:]) else ""
             raise MocapFormatError(
-                f"bone {name!r} has {len(values)} values, the skeleton gives it {expected[name]}",
-                path, number)
+                f"bone {name!r} has {len(values)} values, the skeleton gives it {expected[name]}"
+                f"{cut}", path, number)
         current[name] = values
     if not frames:
-        raise MocapFormatError("no frames: not an AMC file", path, len(lines))
-    for frame, number, line in zip(frames, frame_numbers, frame_lines, strict=True):
+        if header:
+            raise MocapFormatError(f"the file ends at line {last} after its header, before "
+                                   "the first frame (truncated?)", path, last)
+        raise MocapFormatError("no frames: not an AMC file", path, last or 1)
+    for t, (frame, number, line) in enumerate(zip(frames, frame_numbers, frame_lines,
+                                                  strict=True)):
         missing = [b for b in expected if b not in frame]
         if missing:
+            names = f"{', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''}"
+            if t == len(frames) - 1:
+                raise MocapFormatError(f"the file ends at line {last} inside frame {number}, "
+                                       f"which is incomplete (begun at line {line}; missing "
+                                       f"{names}): truncated?", path, last)
             raise MocapFormatError(
-                f"frame {number} is incomplete (missing {', '.join(missing[:3])}"
-                f"{', ...' if len(missing) > 3 else ''}): truncated file?", path, line)
+                f"frame {number} is incomplete (missing {names}): truncated file?", path, line)
     n = len(frames)
     root = np.array([f["root"] for f in frames])
     order = asf.root_order

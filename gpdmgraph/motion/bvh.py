@@ -42,6 +42,34 @@ def _guess_mm_per_unit(offsets: np.ndarray, parents: list[int], path: Path,
     return 1700.0 / height
 
 
+def _joint(name: str) -> str:
+    """A joint as a message names it (``LeftKnee_end`` is the End Site of ``LeftKnee``)."""
+    return f"the End Site of {name[:-4]}" if name.endswith("_end") else f"the joint {name}"
+
+
+def _open_path(names: list[str], stack: list[int]) -> str:
+    return " > ".join(names[j] if not names[j].endswith("_end") else "End Site" for j in stack)
+
+
+def _ends_early(names: list[str], stack: list[int], pending: str | None, pending_key: str,
+                seen_hierarchy: bool, last: int) -> str:
+    """What a file that ends before MOTION was in the middle of (it said "no HIERARCHY with
+    a ROOT" or "no MOTION section" for a file cut inside its hierarchy)."""
+    if not names and pending is None:
+        if seen_hierarchy:
+            return f"the file ends at line {last} after HIERARCHY, before its ROOT (truncated?)"
+        return "no HIERARCHY with a ROOT: not a BVH file"
+    if pending is not None:
+        what = f"{pending_key} {pending}" if pending_key != "End Site" else \
+            f"the End Site of {pending[:-4]}"
+        return f"the file ends at line {last} after {what}, before its '{{' (truncated?)"
+    if stack:
+        where = f" ({_open_path(names, stack)})" if len(stack) > 1 else ""
+        return (f"the file ends at line {last} inside {_joint(names[stack[-1]])}{where}, "
+                "before MOTION (truncated?)")
+    return f"the file ends at line {last} after the hierarchy: no MOTION section (truncated?)"
+
+
 def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
     """Read a BVH file (HIERARCHY + MOTION) into a :class:`Motion`."""
     path = Path(path)
@@ -52,14 +80,18 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
     channels: list[tuple[str, ...]] = []
     stack: list[int] = []
     pending_name: str | None = None
+    pending_key = ""
     motion_line = None
-    number = 0
+    number = last = 0
+    seen_hierarchy = False
     for number, raw in enumerate(lines, start=1):
         tokens = raw.split()
         if not tokens:
             continue
+        last = number
         key = tokens[0].upper()
         if key == "HIERARCHY":
+            seen_hierarchy = True
             continue
         if key in ("ROOT", "JOINT"):
             name = name_token(tokens, tokens[0], path, number)
@@ -69,11 +101,11 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
                 raise MocapFormatError("JOINT outside the ROOT", path, number)
             if name in names:
                 raise MocapFormatError(f"joint name {name!r} is used twice", path, number)
-            pending_name = name
+            pending_name, pending_key = name, tokens[0]
         elif key == "END":
             if not stack:
                 raise MocapFormatError("End Site outside a joint", path, number)
-            pending_name = names[stack[-1]] + "_end"
+            pending_name, pending_key = names[stack[-1]] + "_end", "End Site"
             if pending_name in names:
                 raise MocapFormatError(f"joint {names[stack[-1]]!r} has two End Sites", path,
                                        number)
@@ -116,15 +148,21 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
             break
         else:
             raise MocapFormatError(f"unexpected {tokens[0]!r} in HIERARCHY", path, number)
-    if not names:
-        raise MocapFormatError("no HIERARCHY with a ROOT: not a BVH file", path, number)
     if motion_line is None:
-        raise MocapFormatError("no MOTION section (file truncated after the hierarchy?)", path,
-                               number)
+        raise MocapFormatError(_ends_early(names, stack, pending_name, pending_key,
+                                           seen_hierarchy, last), path, last or number)
     if stack:
-        raise MocapFormatError("hierarchy ends with unclosed '{'", path, motion_line)
+        raise MocapFormatError(f"MOTION comes while {_joint(names[stack[-1]])} is still open "
+                               f"({_open_path(names, stack)}): a '}}' is missing", path,
+                               motion_line)
     header = [(i, raw.split()) for i, raw in enumerate(lines[motion_line:], start=motion_line + 1)]
     header = [(i, t) for i, t in header if t]
+    if not header:
+        raise MocapFormatError(f"the file ends at line {motion_line} after MOTION, before "
+                               "'Frames: N' (truncated?)", path, motion_line)
+    if len(header) == 1 and header[0][1][0].lower() == "frames:":
+        raise MocapFormatError(f"the file ends at line {header[0][0]} after 'Frames:', before "
+                               "'Frame Time: s' (truncated?)", path, header[0][0])
     if len(header) < 2 or header[0][1][0].lower() != "frames:" or \
             " ".join(header[1][1][:2]).lower() != "frame time:":
         raise MocapFormatError("MOTION must be followed by 'Frames: N' and 'Frame Time: s'", path,
@@ -138,15 +176,18 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
     n_channels = sum(len(c) for c in channels)
     rows = header[2:]
     if len(rows) < n_frames:
+        end = rows[-1][0] if rows else header[1][0]
         raise MocapFormatError(
-            f"Frames says {n_frames} but only {len(rows)} frame lines follow (truncated?)", path,
-            rows[-1][0] if rows else header[1][0])
+            f"MOTION says {n_frames} frames, the file has {len(rows)}: it ends at line {end} "
+            "(truncated?)", path, end)
     data = np.empty((n_frames, n_channels))
     for t, (line, tokens) in enumerate(rows[:n_frames]):
         if len(tokens) != n_channels:
+            cut = " (the file ends there: cut short?)" if line == rows[-1][0] and \
+                len(tokens) < n_channels else ""
             raise MocapFormatError(
-                f"frame has {len(tokens)} values, the hierarchy has {n_channels} channels",
-                path, line)
+                f"frame {t + 1} has {len(tokens)} values, the hierarchy has {n_channels} "
+                f"channels{cut}", path, line)
         data[t] = parse_floats(tokens, path, line)
     offsets_arr = np.array(offsets)
     scale = (mm_per_unit if mm_per_unit is not None
