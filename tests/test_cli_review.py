@@ -173,3 +173,28 @@ def test_the_demos_progress_is_quiet_off_a_terminal() -> None:
     report(0.5, "tracking")
     close()
     assert file.getvalue() == ""
+
+
+def test_frames_past_the_end_say_they_are_counted_at_the_resampled_rate(tmp_path) -> None:
+    # 'gpdmgraph info 07_05' says 517 frames at 120 fps, and 'render 07_05 --frames 300:400'
+    # said they "are outside 1:259" with no word of the rate they are counted at
+    status, err = _run(["render", "07_05", "--frames", "300:400", "--out", str(tmp_path / "b")])
+    assert (status, err.strip()) == (2, (
+        f"gpdmgraph render: error: {datasets.path('07_05')}: frames 300:400 are outside 1:259, "
+        "counted at --fps 60 (the file has 517 frames at 120 fps)"))
+    status, err = _run(["render", "07_05", "--fps", "120", "--frames", "600:700", "--out",
+                        str(tmp_path / "c")])
+    assert (status, err.strip()) == (2, (
+        f"gpdmgraph render: error: {datasets.path('07_05')}: frames 600:700 are outside 1:517"))
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+
+
+def test_a_mistyped_short_name_lists_the_bundled_motions() -> None:
+    # it said "nope: file not found", as if a file had been asked for
+    status, err = _run(["info", "07-01"])
+    assert (status, err.strip()) == (2, (
+        "gpdmgraph info: error: '07-01' is neither a mocap file nor a bundled motion (bundled: "
+        f"{', '.join(datasets.names())})"))
+    assert "07_01, 07_02, 07_05" in err
+    status, err = _run(["info", "missing.bvh"])  # a file's name: that file is missing
+    assert (status, err.strip()) == (2, "gpdmgraph info: error: missing.bvh: file not found")

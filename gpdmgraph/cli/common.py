@@ -31,9 +31,22 @@ def load_mocap(arg: str, args: argparse.Namespace) -> Motion:
     path = Path(arg)
     if not path.exists() and arg in datasets.names():
         path = datasets.path(arg)
+    elif not path.exists() and not path.suffix:  # not a file's name: a mistyped short name
+        raise InputError(f"{arg!r} is neither a mocap file nor a bundled motion (bundled: "
+                         f"{', '.join(datasets.names())})")
     motion = load_motion(path, getattr(args, "skeleton", None))
-    if getattr(args, "fps", None) is not None:
-        motion = motion.resample(args.fps)
+    fps = getattr(args, "fps", None)
+    if fps is not None:
+        recorded = motion
+        motion = motion.resample(fps)
+        if motion.fps != recorded.fps:
+            try:
+                return parse_frames(getattr(args, "frames", None), motion)
+            except InputError as exc:
+                why = str(exc).removeprefix(f"{exc.path}: ") if exc.path else str(exc)
+                raise InputError(f"{why}, counted at --fps {fps:g} (the file has "
+                                 f"{recorded.n_frames} frames at {recorded.fps:g} fps)",
+                                 exc.path) from None
     return parse_frames(getattr(args, "frames", None), motion)
 
 
