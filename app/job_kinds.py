@@ -200,8 +200,9 @@ def _model_method(data_dir: Path, value: str) -> str:
     try:
         return str(read_header(read_npz(inside(data_dir, value), ModelFileError))["method"])
     except ModelFileError as exc:
+        why = str(exc).removeprefix(f"{exc.path}: ") if exc.path else str(exc)
         raise JobParamError([("model", f"{value} is not a model this app can read: "
-                                       f"{web_words(str(exc), data_dir)}")]) from None
+                                       f"{web_words(why, data_dir)}")]) from None
 
 
 def _check_method(data_dir: Path, p: TrackParams, bundle_dir: Path) -> None:

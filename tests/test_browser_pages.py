@@ -163,27 +163,34 @@ def test_a_job_form_refuses_a_bad_value_then_links_the_finished_run(server, brow
     page.close()
 
 
+def _broken_bundle(data_dir: Path, name: str) -> Path:
+    """A copy of the demo's capture whose video is not one: a track job of it starts (the
+    bundle and model check out) and fails as it reads the video. (A broken model file, used
+    here before, is now refused under its field before a job starts.)"""
+    folder = data_dir / "bundles" / name
+    shutil.copytree(data_dir / "demo/walking-test", folder)
+    (folder / "video.mp4").write_bytes(b"not a video")
+    return folder
+
+
 def test_a_failed_job_shows_one_line(server, browser, data_dir) -> None:
-    broken = data_dir / "models" / "broken.gpdmgraph.npz"
-    broken.parent.mkdir(exist_ok=True)
-    broken.write_bytes(b"not a model")
+    broken = _broken_bundle(data_dir, "broken")
     try:
         page = browser.new_page()
         # a link fills the form in (a finished training job links "track with it" so)
-        page.goto(server.url + "jobs?kind=track&bundle=demo/walking-test"
-                               "&model=models/broken.gpdmgraph.npz")
+        page.goto(server.url + "jobs?kind=track&bundle=bundles/broken"
+                               "&model=demo/walking.gpdmgraph.npz")
         _live(page)  # the form is built and the live feed open: the job's end will arrive
-        assert page.locator("#field-model").input_value() == "models/broken.gpdmgraph.npz"
+        assert page.locator("#field-bundle").input_value() == "bundles/broken"
         page.get_by_role("button", name="Start: Track a capture").click()
-        failed = page.locator("#jobs tr[data-state=failed] td.result", has_text="broken.gpdmgraph")
+        failed = page.locator("#jobs tr[data-state=failed] td.result", has_text="bundles/broken")
         _wait_for_job(failed, server)
         text = failed.inner_text()
-        assert "broken.gpdmgraph.npz" in text and "\n" not in text and "Traceback" not in text
+        assert "bundles/broken" in text and "\n" not in text and "Traceback" not in text
+        assert str(data_dir) not in text  # the path as the form takes it
         page.close()
     finally:
-        broken.unlink()
-
-
+        shutil.rmtree(broken)
 
 
 def test_changes_appear_in_every_open_tab_without_a_reload(server, browser, data_dir,
@@ -284,26 +291,24 @@ def test_a_listing_older_than_the_live_feed_never_sets_a_job_back(server, browse
     the job's end came over the live feed. Made to happen every time: the listing is held
     back and answered, after the end, with the job's first copy (the one the server
     published when it was queued, as a listing read then would have it)."""
-    broken = data_dir / "models" / "late.gpdmgraph.npz"
-    broken.parent.mkdir(exist_ok=True)
-    broken.write_bytes(b"not a model")
+    broken = _broken_bundle(data_dir, "late")
     copies: list[dict] = []
     unsubscribe = server.events.subscribe(
         lambda event: copies.append(event.data) if event.topic == "jobs" else None)
     try:
         page = browser.new_page()
-        page.goto(server.url + "jobs?kind=track&bundle=demo/walking-test"
-                               "&model=models/late.gpdmgraph.npz")
+        page.goto(server.url + "jobs?kind=track&bundle=bundles/late"
+                               "&model=demo/walking.gpdmgraph.npz")
         _live(page)
         held = []  # the first listing asked for from here on; everything else goes through
         page.route("**/api/jobs", lambda route: held.append(route)
                    if route.request.method == "GET" and not held else route.continue_())
         page.evaluate("() => { window.listing = refresh(); }")
         page.get_by_role("button", name="Start: Track a capture").click()
-        failed = page.locator("#jobs tr[data-state=failed] td.result", has_text="late.gpdmgraph")
+        failed = page.locator("#jobs tr[data-state=failed] td.result", has_text="bundles/late")
         _wait_for_job(failed, server)
         (job_id,) = {c["id"] for c in copies
-                     if c["params"].get("model", "").endswith("late.gpdmgraph.npz")}
+                     if c["params"].get("bundle") == "bundles/late"}
         first = next(c for c in copies if c["id"] == job_id)
         assert first["state"] == "queued" and len(held) == 1
         others = [j for j in server.jobs.snapshots() if j["id"] != job_id]
@@ -312,11 +317,11 @@ def test_a_listing_older_than_the_live_feed_never_sets_a_job_back(server, browse
         page.evaluate("() => window.listing")
         row = page.locator(f"#job-{job_id}")
         assert row.get_attribute("data-state") == "failed"
-        assert "late.gpdmgraph.npz" in row.locator("td.result").inner_text()
+        assert "bundles/late" in row.locator("td.result").inner_text()
         page.close()
     finally:
         unsubscribe()
-        broken.unlink()
+        shutil.rmtree(broken)
 
 
 def test_a_runs_listing_overtaken_by_a_later_one_is_dropped(server, browser, data_dir,
