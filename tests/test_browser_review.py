@@ -136,3 +136,61 @@ def test_a_bundled_short_name_says_which_take_it_is(page, server) -> None:
     assert option.get_attribute("label") == "walk (the same take as 07_01)"
     assert page.locator("#field-mocap-list option[value='07_01']").get_attribute(
         "label") == "07_01"
+
+
+def _text_runs(strip) -> list[tuple[int, int]]:
+    """Column ranges of the dark grey (text) pixels of a BGR strip, split at empty columns
+    (the slider's blue thumb and mark dots reach into its top rows: they are not text)."""
+    strip = strip[3:].astype(int)
+    grey = strip.max(axis=2) - strip.min(axis=2) < 40
+    inked = ((strip.min(axis=2) < 170) & grey).any(axis=0)
+    runs, start = [], None
+    for column, ink in enumerate([*inked, False]):
+        if ink and start is None:
+            start = column
+        elif not ink and start is not None:
+            runs.append((start, column - 1))
+            start = None
+    return runs
+
+
+def test_annotation_marks_a_frame_apart_stay_legible(page, server) -> None:
+    # three annotations on frames 2-4 and a range 8-9 of a 12-frame run: their labels were
+    # drawn on top of each other under the frame slider ("foot strike", "lost" and "turn" in
+    # one smudge); now "foot strike" and "lost" are one mark saying "2 notes", "turn" has room
+    # of its own, and the range's end joins its start
+    import cv2
+    import numpy as np
+
+    for item in server.store.list(RUN_ID):  # the other tests' annotations
+        server.store.delete(item.id)
+    added = [server.store.add({"run": RUN_ID, "frame": f, "label": label, **extra}) for
+             f, label, extra in ((2, "foot strike", {}), (3, "lost", {}), (4, "turn", {}),
+                                 (8, "stride", {"frame_end": 9}))]
+    try:
+        page.set_viewport_size({"width": 1400, "height": 1000})
+        page.goto(server.scene_url + f"?run={RUN_ID}&frame=6")  # the thumb between marks
+        labels = page.locator(".mantine-Slider-markLabel")
+        page.wait_for_function("document.querySelectorAll('.mantine-Slider-markLabel')"
+                               ".length > 0 && [...document.querySelectorAll("
+                               "'.mantine-Slider-markLabel')].some(e => e.textContent === "
+                               "'2 notes')", timeout=30_000)
+        assert labels.all_inner_texts() == ["0", "2 notes", "turn", "stride ▸", "11"]
+        boxes = [labels.nth(i).bounding_box() for i in range(labels.count())]
+        left = min(b["x"] for b in boxes) - 4
+        clip = {"x": left, "y": boxes[0]["y"], "height": boxes[0]["height"],
+                "width": max(b["x"] + b["width"] for b in boxes) + 4 - left}
+        strip = cv2.imdecode(np.frombuffer(page.screenshot(clip=clip), np.uint8),
+                             cv2.IMREAD_COLOR)
+        runs = _text_runs(strip)
+        # the pixels: each label drawn apart from the others, inside its own box
+        owners = [[i for i, b in enumerate(boxes) if b["x"] - left - 1 <= a and
+                   z <= b["x"] + b["width"] - left + 1] for a, z in runs]
+        assert all(len(o) == 1 for o in owners), (runs, boxes)
+        assert sorted({o[0] for o in owners}) == list(range(len(boxes))), (runs, boxes)
+        gaps = [b["x"] - (a["x"] + a["width"]) for a, b in zip(boxes, boxes[1:], strict=False)]
+        assert min(gaps) > 0, boxes
+    finally:
+        for item in added:
+            server.store.delete(item.id)
+

@@ -6,7 +6,7 @@ is open: annotations made elsewhere (the REST API, another tab) appear within
 from __future__ import annotations
 
 from app.panels import Context
-from app.panels.playback import PlaybackPanel
+from app.panels.playback import RANGE_END, PlaybackPanel
 from app.runs import RunData
 from app.store import AnnotationError
 
@@ -17,7 +17,7 @@ def timeline_marks(items) -> tuple[tuple[int, str], ...]:
     marks = []
     for a in items:
         if a.frame_end is not None and a.frame_end > a.frame:
-            marks += [(int(a.frame), f"{a.label} ▸"), (int(a.frame_end), "◂")]
+            marks += [(int(a.frame), f"{a.label} ▸"), (int(a.frame_end), RANGE_END)]
         else:
             marks.append((int(a.frame), a.label))
     return tuple(sorted(marks, key=lambda m: m[0]))

@@ -18,6 +18,58 @@ from viser._messages import GuiSliderMark
 from app.panels import Context
 from app.runs import RunData
 
+SLIDER_PX = 190.0
+"""Width of the frame slider's track in the control panel (viser's "large" panel: 193 px)."""
+RANGE_END = "◂"
+"""The mark at a range's end (it is not an annotation of its own)."""
+MARK_CHARS = 16
+"""Longest mark label; a longer one ends in "…" (the Notes tab lists them whole)."""
+_NARROW, _WIDE = set("fijlrtI.,:;!|'()[]- "), set("mwMW")
+
+
+def label_px(label: str) -> float:
+    """The width of a mark label in pixels, about (the slider's 8.9 px sans-serif, measured in
+    Chromium: i 2.0, a 4.9, m 7.4, A 5.9, digits 4.9; a little over, so what fits fits)."""
+    return sum(2.5 if c in _NARROW else 7.5 if c in _WIDE else 6.2 if c.isupper()
+               else 4.9 if c.isascii() else 9.0 for c in label)
+
+
+def legible_marks(marks: tuple[tuple[int, str], ...], last: int, width_px: float = SLIDER_PX,
+                  gap_px: float = 1.5) -> list[tuple[int, str]]:
+    """The marks as they fit under a slider ``width_px`` wide over frames 0..``last``: marks
+    whose labels would overlap become one at the first one's frame saying how many
+    annotations it holds ("3 notes"; a range's end mark counts none), a long label is cut
+    short, and the first and last frame are labelled where no mark covers them. Each label
+    is centred on its frame, as the slider draws it."""
+    def x(frame: int) -> float:
+        return width_px * frame / max(last, 1)
+
+    def text(group: list[tuple[int, str]]) -> str:
+        notes = [label for _, label in group if label != RANGE_END]
+        if len(notes) > 1:
+            return f"{len(notes)} notes"
+        label = notes[0] if notes else RANGE_END
+        return label if len(label) <= MARK_CHARS else label[:MARK_CHARS - 1].rstrip() + "…"
+
+    def right(group: list[tuple[int, str]]) -> float:
+        return x(group[0][0]) + label_px(text(group)) / 2
+
+    groups: list[list[tuple[int, str]]] = []
+    for mark in sorted(marks, key=lambda m: m[0]):
+        label = text([mark])
+        if groups and x(mark[0]) - label_px(label) / 2 < right(groups[-1]) + gap_px:
+            groups[-1].append(mark)
+        else:
+            groups.append([mark])
+    shown = [(group[0][0], text(group)) for group in groups]
+    boxes = [(x(f) - label_px(t) / 2 - gap_px, x(f) + label_px(t) / 2 + gap_px) for f, t in shown]
+    for frame in sorted({0, last}):
+        half = label_px(str(frame)) / 2
+        if all(x(frame) + half <= low or x(frame) - half >= high for low, high in boxes):
+            shown.append((frame, str(frame)))
+    return sorted(shown)
+
+
 SPEEDS = ("0.25x", "0.5x", "1x", "2x")
 STEPS = ("◀ N", "◀ 1", "1 ▶", "N ▶")
 
@@ -68,16 +120,15 @@ class PlaybackPanel:
         self.loop_range.value = (0, last)
 
     def set_marks(self, marks: tuple[tuple[int, str], ...]) -> None:
-        """Marks (frame, label) under the frame slider, beside its first and last frame.
-        viser 1.1.1 keeps a slider's marks in the private ``_marks`` prop (a public ``marks``
-        attribute would stay on the server), as ``GuiSliderMark`` values."""
-        last = int(self.slider.max)
-        ends = [(0, "0"), (last, str(last))]
-        taken = {frame for frame, _ in marks}
-        everything = sorted([*marks, *(m for m in ends if m[0] not in taken)])
+        """Marks (frame, label) under the frame slider, beside its first and last frame,
+        merged where their labels would overlap (:func:`legible_marks`: marks a few frames
+        apart were drawn on top of each other). viser 1.1.1 keeps a slider's marks in the
+        private ``_marks`` prop (a public ``marks`` attribute would stay on the server), as
+        ``GuiSliderMark`` values."""
         self.marks = tuple(marks)
         self.slider._marks = tuple(GuiSliderMark(value=float(frame), label=label)
-                                   for frame, label in everything)
+                                   for frame, label in legible_marks(marks,
+                                                                     int(self.slider.max)))
 
     @property
     def frame(self) -> int:
