@@ -194,3 +194,28 @@ def test_annotation_marks_a_frame_apart_stay_legible(page, server) -> None:
         for item in added:
             server.store.delete(item.id)
 
+
+def test_the_pages_load_without_a_console_error(page, server) -> None:
+    # every page's console said "Failed to load resource: 404 (Not Found)": /favicon.ico
+    problems: list[str] = []
+
+    def console(message) -> None:
+        if message.type == "error":
+            problems.append(message.text)
+
+    def response(answer) -> None:
+        if answer.status >= 400:
+            problems.append(f"{answer.status} {answer.url}")
+    page.on("console", console)
+    page.on("response", response)
+    try:
+        for path in ("/", "/jobs", "/annotations"):
+            _open(page, server, path)
+            page.wait_for_timeout(800)
+        page.goto(server.url.rstrip("/") + "/api-docs")
+        page.locator("details").first.wait_for(timeout=10_000)
+        page.wait_for_timeout(800)
+    finally:
+        page.remove_listener("console", console)
+        page.remove_listener("response", response)
+    assert problems == []

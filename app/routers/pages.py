@@ -52,6 +52,13 @@ def annotations_page() -> FileResponse:
     return FileResponse(STATIC_DIR / "annotations.html")
 
 
+@router.get("/favicon.ico", include_in_schema=False)
+def favicon() -> FileResponse:
+    """The app's icon (the pages link it; a browser asks for /favicon.ico on its own, and a 404
+    there put an error in the console of every page)."""
+    return FileResponse(STATIC_DIR / "favicon.svg", media_type="image/svg+xml")
+
+
 @router.get("/api-docs", include_in_schema=False)
 def api_page() -> FileResponse:
     """The endpoints, read from /openapi.json by the page itself (works offline, unlike
