@@ -116,11 +116,22 @@ def one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+def _message(error: dict) -> str:
+    """One pydantic error in the form's words: an empty required field says so (pydantic
+    said "String should have at least 1 character" or "List should have at least 1 item
+    after validation, not 0"), a validator's message comes without "Value error, "."""
+    if (error.get("ctx") or {}).get("min_length") == 1:
+        if error["type"] == "string_too_short":
+            return "required: this field is empty"
+        if error["type"] == "too_short":
+            return "required: give at least one (comma separated)"
+    return error["msg"].removeprefix("Value error, ")
+
+
 def validation_errors(exc: ValidationError) -> list[tuple[str, str]]:
-    """pydantic's errors as (field, message) pairs; the field is the dotted location. A
-    validator's own message is shown without pydantic's "Value error, " before it."""
-    return [(".".join(str(p) for p in e["loc"]) or "params",
-             e["msg"].removeprefix("Value error, ")) for e in exc.errors()]
+    """pydantic's errors as (field, message) pairs; the field is the dotted location."""
+    return [(".".join(str(p) for p in e["loc"]) or "params", _message(e))
+            for e in exc.errors()]
 
 
 class JobManager:

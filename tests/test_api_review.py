@@ -127,3 +127,16 @@ def test_bound_to_every_interface_the_scene_link_names_the_host_reached(tmp_path
 
 def test_bound_to_one_address_the_scene_link_is_as_started(client) -> None:
     assert client.get("/api/config").json()["scene_url"] == f"http://{HOST}:8001/"
+
+
+@pytest.mark.parametrize("kind, params, field, said", [
+    ("track", {"bundle": ""}, "bundle", "required: this field is empty"),
+    ("overlay", {"run": ""}, "run", "required: this field is empty"),
+    ("train", {"mocap": ""}, "mocap", "required: give at least one (comma separated)"),
+    ("train", {"mocap": " , "}, "mocap", "required: give at least one (comma separated)"),
+])
+def test_an_empty_required_field_says_it_is_required(client, kind, params, field, said) -> None:
+    # the jobs page sends an empty field as "": it was told "String should have at least 1
+    # character" or "List should have at least 1 item after validation, not 0"
+    error = _refused(client, kind, params)
+    assert (error["loc"], error["msg"]) == (["body", "params", field], said)
