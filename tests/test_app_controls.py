@@ -119,3 +119,28 @@ def test_a_range_ending_before_the_cursor_is_said_in_the_tabs_words(scene: Scene
         assert [(a.frame, a.frame_end) for a in store.list(RUN_ID)] == [(6, 9)]
     finally:
         gui.close()
+
+
+def test_a_link_to_a_run_that_is_not_served_says_so(scene: SceneView, tmp_path) -> None:
+    # a link to a run renamed or deleted since opened the first run without a word: it looked
+    # like the link showing another run
+    from app.panels.link import unknown_runs
+
+    assert unknown_runs("http://h:1/?run=gone&frame=3&compare=runs--r,old", [RUN_ID]) == [
+        "gone", "old"]
+    assert unknown_runs(f"?run={RUN_ID}&compare=", [RUN_ID]) == []
+    gui = Gui(scene.target, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
+    try:
+        client = _Client()
+        gui.link.notify = client.add_notification
+        gui.link._base = "http://127.0.0.1:8001/"  # a link pasted into the Link box
+        gui.link.box.value = "http://127.0.0.1:8001/?run=gone&frame=3"  # runs its callback
+        assert client.said == [("Run not found", "The link names 'gone', which this app does "
+                                "not serve (no such run in its data folder); showing "
+                                f"'{RUN_ID}'.")]
+        assert (gui.scene.run.id, gui.scene.frame) == (RUN_ID, 3)  # the rest of it applies
+        client.said.clear()
+        gui.link.box.value = f"http://127.0.0.1:8001/?run={RUN_ID}&frame=4"
+        assert client.said == [] and gui.scene.frame == 4
+    finally:
+        gui.close()

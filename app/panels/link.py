@@ -71,6 +71,13 @@ def parse_link(url: str, run_ids: list[str], views: tuple[str, ...]) -> LinkStat
     return LinkState(run, frame, view, compare)
 
 
+def unknown_runs(url: str, run_ids: list[str]) -> list[str]:
+    """The runs a link names (``run`` and ``compare``) that are not served here, in order."""
+    query = parse_qs(urlsplit(url.strip()).query)
+    named = [*query.get("run", [])[:1], *(query.get("compare", [""])[0].split(","))]
+    return [r.strip() for r in named if r.strip() and r.strip() not in run_ids]
+
+
 def link_url(base: str, state: LinkState, tab: str | None = None) -> str:
     """``base`` (the page's address without its query) with the state's query."""
     query = state.query()
@@ -144,6 +151,9 @@ class LinkPanel:
         self.box = ctx.gui.add_text("Link", self._token, hint="this view's address: copy it, "
                                     "or paste a link here to go there")
         self.box.on_update(lambda _: self._edited())
+        self.notify: Callable[[str, str], object] | None = getattr(
+            ctx.target, "add_notification", None)
+        """Tells the tab something in a notification (title, body)."""
         self.opened: LinkState | None = None
         """The state the page's link asked for, once it arrived."""
         self._started = False
@@ -173,6 +183,14 @@ class LinkPanel:
             self._base = value.split("?")[0] if "://" in value else ""
             self.opened = state
         self.apply(state)
+        missing = unknown_runs(value, self.run_ids())
+        if missing and self.notify is not None:
+            # the link opened the default run without a word: a run renamed or deleted since
+            # the link was shared looked like the link showing another run
+            shown = self.current().run
+            self.notify("Run not found", f"The link names {', '.join(map(repr, missing))}, "
+                        "which this app does not serve (no such run in its data folder)"
+                        + (f"; showing {shown!r}." if shown else "."))
         if self.opened is state:
             # the tab the link names, clicked once the panels the link asked for are built
             run_javascript(self.ctx.target, "window.gpdmgraphOpenTab && "
