@@ -55,6 +55,18 @@ def test_an_empty_frame_adds_no_annotation(page, server) -> None:
     assert [(a.frame, a.label) for a in server.store.list(RUN_ID)] == [(4, "foot strike")]
 
 
+def test_an_empty_label_adds_nothing_and_the_browser_says_why(page, server) -> None:
+    # it was sent, and the page said "422: label: String should have at least 1 character"
+    before = len(server.store.list(RUN_ID))
+    _open(page, server, "/annotations")
+    page.fill("#frame", "3")
+    page.fill("#label", "")
+    page.click("#add button[type=submit]")
+    page.wait_for_timeout(500)
+    assert page.eval_on_selector("#label", "input => input.validity.valueMissing")
+    assert page.inner_text("#error") == "" and len(server.store.list(RUN_ID)) == before
+
+
 def test_a_typo_in_a_frame_cell_changes_nothing_and_says_why(page, server) -> None:
     item = server.store.add({"run": RUN_ID, "frame": 2, "frame_end": 6, "label": "stride"})
     _open(page, server, "/annotations")
