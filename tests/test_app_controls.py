@@ -144,3 +144,28 @@ def test_a_link_to_a_run_that_is_not_served_says_so(scene: SceneView, tmp_path) 
         assert client.said == [] and gui.scene.frame == 4
     finally:
         gui.close()
+
+
+def test_the_ess_plot_keeps_its_legend_short_and_its_top_tick_inside(scene: SceneView,
+                                                                    tmp_path) -> None:
+    # the resampling rule, a sentence, was the dashed line's legend entry: it wrapped over four
+    # lines under the plot; and the top of the y range sat 2 % over P, cutting "1,000" in half
+    from app.panels.filter import RULE_LABEL
+
+    gui = Gui(scene.target, scene, scene.registry, AnnotationStore(tmp_path / "a.sqlite"))
+    try:
+        gui.select_run(RUN_ID)
+        plot = gui.filter.ess_plot
+        labels = [series["label"] for series in plot.series]
+        assert labels[2] == RULE_LABEL and max(len(label) for label in labels) <= 30
+        p = scene.run.n_particles
+        assert plot.scales["y"]["range"] == [0.0, p * 1.1]
+        assert gui.filter.ess_rule.content == (
+            f"*{RULE_LABEL}*: resampled when ESS < {p}: every frame; weights by "
+            "likelihood^0.5 (tracked), ^1 (lost)")
+        folder = gui.filter._ess_folder
+        assert list(folder._children.values()) == [plot, gui.filter.ess_rule]
+        gui.select_run(RUN_ID)  # rebuilt for a run: one plot and one rule line, not two
+        assert list(folder._children.values()) == [gui.filter.ess_plot, gui.filter.ess_rule]
+    finally:
+        gui.close()

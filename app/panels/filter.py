@@ -21,6 +21,11 @@ from app.stepper import LiveStepper
 from gpdmgraph.errors import InputError
 
 INIT_CHOICES = ("truth at frame 0", "training frame", "picked pose")
+RULE_LABEL = "resampling threshold (dashed)"
+"""The ESS plot's legend entry of the resampling rule; the rule in words is written below."""
+ESS_TOP = 1.1
+"""The ESS plot's y range, over the particle count: room for the top tick's label (at 1.02 the
+label "1,000" was cut in half by the plot's top edge)."""
 
 
 class FilterPanel:
@@ -44,6 +49,9 @@ class FilterPanel:
         self.hist = None
         self._hist_folder = gui.add_folder("Weights of this frame", expand_by_default=True)
         self.ess_plot = None
+        self.ess_rule = None
+        """The resampling rule in words, under the ESS plot (as the dashed line's legend entry
+        it wrapped over four lines, between a lone marker and a lone ':')."""
         self._ess_folder = gui.add_folder("ESS over time", expand_by_default=True)
         self._ess_data: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._live_ess = np.zeros(0)
@@ -80,7 +88,7 @@ class FilterPanel:
     def _build_plots(self, run: RunData) -> None:
         """The weight histogram (log10 of P times the weight; 0 = uniform) and the ESS over
         time with the resampling rule the run used drawn as its threshold line."""
-        for name in ("hist", "ess_plot"):
+        for name in ("hist", "ess_plot", "ess_rule"):
             if getattr(self, name) is not None:
                 getattr(self, name).remove()
                 setattr(self, name, None)
@@ -107,12 +115,14 @@ class FilterPanel:
                 data=(x, ess, self._ess_data[2], self._live_ess, cursor(ess, 0)),
                 series=({"label": "frame"},
                         {"label": "ESS (before resampling)", "stroke": "#2860c0", "width": 1.5},
-                        {"label": rule, "stroke": "#c03030", "width": 1.5, "dash": [6, 4]},
+                        {"label": RULE_LABEL, "stroke": "#c03030", "width": 1.5,
+                         "dash": [6, 4]},
                         {"label": "live filter", "stroke": "#e07820", "width": 2,
                          "points": {"show": True, "size": 5, "fill": "#e07820"}},
                         CURSOR_SERIES),
                 title=f"ESS of {p} particles", aspect=2.0, legend={"show": True},
-                scales=fixed_scales((0, max(run.n_frames - 1, 1)), (0, p * 1.02)))
+                scales=fixed_scales((0, max(run.n_frames - 1, 1)), (0, p * ESS_TOP)))
+            self.ess_rule = gui.add_markdown(f"*{RULE_LABEL}*: {rule}")
 
     # -- step-through -----------------------------------------------------------------------
 
