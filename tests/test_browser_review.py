@@ -95,6 +95,27 @@ def test_the_viewer_asks_for_a_frame_instead_of_saying_not_found(page, server) -
                            "'frame 3')", timeout=10_000)
 
 
+def test_the_viewer_takes_only_the_runs_frames(page, server) -> None:
+    # frame 40 of a 12-frame run was asked for: "422: frame 40 is outside 0..11", under the
+    # picture of the frame shown before
+    _open(page, server, "/")
+    page.locator("#run option").first.wait_for(state="attached", timeout=10_000)
+    page.fill("#frame", "3")
+    page.click("#viewer button[type=submit]")
+    page.wait_for_function("document.getElementById('frameinfo').textContent.startsWith("
+                           "'frame 3')", timeout=10_000)
+    assert page.get_attribute("#frame", "max") == "11"
+    page.fill("#frame", "40")
+    page.click("#viewer button[type=submit]")
+    page.wait_for_timeout(500)
+    assert page.eval_on_selector("#frame", "input => input.validity.rangeOverflow")
+    assert page.inner_text("#frameinfo").startswith("frame 3")  # nothing was asked
+    page.fill("#frame", "11")
+    page.click("#viewer button[type=submit]")
+    page.wait_for_function("document.getElementById('frameinfo').textContent.startsWith("
+                           "'frame 11')", timeout=10_000)
+
+
 def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
     # the header's "API" went to FastAPI's /docs, whose Swagger UI loads from a CDN: blank
     # without the internet. Here nothing but the app's own address is reachable.
