@@ -3,13 +3,15 @@ errors (#12: why the switching GPDM beats the graph on walking with the graph's 
 the truth's take).
 
     python benchmarks/estimate_spread.py RESULTS [--protocol walking] [--cells 0 1 ...]
-        [--methods graph switching gpdm]
+        [--methods graph switching gpdm] [--set KEY=VALUE ...] [--filter KEY=VALUE ...]
 
 ``RESULTS`` is a ``gpdmgraph experiment tracking --out RESULTS`` folder. Each cell's render is
 tracked again with its saved model and the filter the experiment recorded (its own filter seed,
-so the run is the saved one to the bit), stage by stage. At each frame's likelihood stage, with
-the particles' markers M_p and normalised weights w_p, printed as means over frames and cells
-(mm; "pose" is the markers relative to the pelvis, "root" the pelvis on the ground):
+so the run is the saved one to the bit), stage by stage; ``--set`` and ``--filter`` change
+``TransitionSettings`` and ``FilterSettings`` fields as in ``benchmarks/retrack.py``. At each
+frame's likelihood stage, with the particles' markers M_p and normalised weights w_p, printed as
+means over frames and cells (mm; "pose" is the markers relative to the pelvis, "root" the
+pelvis on the ground):
 
 * ``estimate``: the error of the weighted mean of the markers (the run's estimate);
 * ``particles``: the weighted mean of the particles' own errors, sum_p w_p err(M_p);
@@ -38,7 +40,14 @@ On walking the graph's particles are as good as the switching GPDM's one by one 
 45.6 mm, the heaviest 33.9 against 34.0, the pose 27.6 against 27.6): its whole 1.7 mm deficit
 is the averaging, 19.3 against 21.3 mm (pose 5.5 against 7.3). On jogging its particles are
 better (70.4 against 73.5, root 47.3 against 50.5); on gesture they are worse (206.6 against
-182.0).
+182.0). Whatever keeps other spaces' particles alive raises the gain (walking, same cells):
+
+    walking                    estimate particles  gain  best  gain_pose  ess
+    graph --set jump_floor=0.1     24.6      45.6  21.0  34.1        7.2  619
+    graph, mixture 0.02 0.05       24.4      46.0  21.6  34.8        7.4  625
+    switching, mixture 0.02 0.05   23.6      46.5  22.9  35.0        8.5  596
+
+(``--filter mixture_resampling=1 mixture_floor=0.02 mixture_switch=0.05``.)
 """
 
 from __future__ import annotations
@@ -46,14 +55,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from retrack import overrides  # noqa: E402
+
 from gpdmgraph.experiments.tracking import recorded_filter  # noqa: E402
 from gpdmgraph.graph import dynamics_for  # noqa: E402
 from gpdmgraph.graph.io import load_model  # noqa: E402
+from gpdmgraph.graph.spaces import TransitionSettings  # noqa: E402
 from gpdmgraph.track.filter import ParticleFilter  # noqa: E402
 from gpdmgraph.track.settings import FilterSettings  # noqa: E402
 from gpdmgraph.vision.bundle import CaptureBundle  # noqa: E402
@@ -84,17 +97,20 @@ def frame_errors(markers: np.ndarray, weights: np.ndarray, truth: np.ndarray) ->
     return row
 
 
-def track_cell(cells: Path, protocol: str, method: str, seed: int) -> dict:
-    """Means over one cell's frames of the columns, tracking as the experiment did."""
+def track_cell(cells: Path, protocol: str, method: str, seed: int, changes: dict,
+               filter_changes: dict) -> dict:
+    """Means over one cell's frames of the columns, tracking as the experiment did (with the
+    transition and filter settings changed by ``changes`` and ``filter_changes``)."""
     recorded = recorded_filter(json.loads((cells / f"{protocol}-{method}-s{seed}.json")
                                           .read_text()))
     kind = "gpdm" if method == "gpdm" else "graph"
-    dynamics = dynamics_for(load_model(cells / f"{protocol}-{kind}-s{seed}.gpdmgraph.npz"),
-                            method)
+    model = load_model(cells / f"{protocol}-{kind}-s{seed}.gpdmgraph.npz")
+    model.settings = replace(model.settings, **changes)
+    settings = replace(FilterSettings(**recorded), **filter_changes)
     rows = []
     with CaptureBundle.open(cells / f"{protocol}-s{seed}-bundle") as bundle, \
-            ParticleFilter(dynamics, bundle, bundle.camera, settings=FilterSettings(**recorded),
-                           rng=np.random.default_rng(seed)) as pf:
+            ParticleFilter(dynamics_for(model, method), bundle, bundle.camera,
+                           settings=settings, rng=np.random.default_rng(seed)) as pf:
         while not pf.done:
             result = pf.step_stage()
             if result.stage == "likelihood":
@@ -111,12 +127,20 @@ def main() -> None:
     parser.add_argument("--cells", type=int, nargs="+", default=list(range(10)))
     parser.add_argument("--methods", nargs="+", default=["graph", "switching", "gpdm"],
                         choices=("graph", "switching", "gpdm"))
+    parser.add_argument("--set", dest="settings", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="TransitionSettings fields to replace")
+    parser.add_argument("--filter", dest="filter_settings", nargs="*", default=[],
+                        metavar="KEY=VALUE", help="numeric FilterSettings fields to replace")
     args = parser.parse_args()
+    changes = overrides(args.settings, TransitionSettings, "--set")
+    filter_changes = overrides(args.filter_settings, FilterSettings, "--filter")
     cells = args.results / "cells"
-    print(f"{args.protocol}, cells {args.cells}: means over frames and cells, mm")
+    what = {**changes, **filter_changes} or "saved settings"
+    print(f"{args.protocol}, cells {args.cells}, {what}: means over frames and cells, mm")
     print(f"{'method':10s}" + "".join(f"{c:>15s}" for c in COLUMNS))
     for method in args.methods:
-        per_cell = [track_cell(cells, args.protocol, method, s) for s in args.cells]
+        per_cell = [track_cell(cells, args.protocol, method, s, changes, filter_changes)
+                    for s in args.cells]
         print(f"{method:10s}" + "".join(
             f"{np.mean([c[k] for c in per_cell]):15.1f}" for k in COLUMNS), flush=True)
 
