@@ -44,6 +44,23 @@ def test_train_graph_prints_segments_candidates_and_time(graph_file, capsys, tmp
     assert np.array_equal(first.candidates.latent, model.candidates.latent)
 
 
+def test_jump_floor_is_saved_with_the_graph_and_zero_is_the_papers_graph(graph_file, capsys,
+                                                                         tmp_path):
+    assert load_model(graph_file).settings.jump_floor == 0.0
+    out = tmp_path / "floor.gpdmgraph.npz"
+    _run(capsys, ["train", "07_01", "07_02", "--frames", "1:100", "--method", "graph",
+                  "--iterations", "20", "--jump-floor", "0.1", "--out", str(out)])
+    floor, paper = load_model(out), load_model(graph_file)
+    assert floor.settings.jump_floor == 0.1
+    # Only how particles leave a space differs: the spaces and candidates are the same.
+    assert np.array_equal(floor.candidates.latent, paper.candidates.latent)
+    for bad in ("1.5", "-0.1", "nan"):
+        assert main(["train", "07_01", "--method", "graph", "--jump-floor", bad,
+                     "--out", str(tmp_path / "x.gpdmgraph.npz")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--jump-floor" in err[0]
+
+
 def test_train_gpdm_writes_a_single_gpdm_model(capsys, tmp_path):
     out = tmp_path / "one.gpdmgraph.npz"
     result = _run(capsys, ["train", "07_01", "--frames", "1:80", "--method", "gpdm",

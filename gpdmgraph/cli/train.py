@@ -15,6 +15,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from gpdmgraph.graph import GPDMGraph, Model, learn_graph, learn_single
 from gpdmgraph.graph.candidates import CandidateSettings
 from gpdmgraph.graph.io import SUFFIX, save_model
 from gpdmgraph.graph.segment import SegmentSettings
+from gpdmgraph.graph.spaces import TransitionSettings
 from gpdmgraph.motion.features import FeatureSpec
 
 Method = Callable[[list[np.ndarray], FeatureSpec, argparse.Namespace], tuple[Model, dict]]
@@ -34,7 +36,7 @@ Method = Callable[[list[np.ndarray], FeatureSpec, argparse.Namespace], tuple[Mod
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    seg, cand = SegmentSettings(), CandidateSettings()
+    seg, cand, moves = SegmentSettings(), CandidateSettings(), TransitionSettings()
     parser = subparsers.add_parser(
         "train", help="learn a GPDM graph (or one GPDM) from motion capture",
         description="Learn a model from one or more mocap files (each its own training "
@@ -60,6 +62,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--min-separation", type=int, default=cand.min_separation,
                         help="graph: frames each side a candidate peak/valley must dominate "
                              f"(default {cand.min_separation})")
+    parser.add_argument("--jump-floor", type=float, default=moves.jump_floor, metavar="P",
+                        help="graph: each frame a particle leaves its space with at least this "
+                             "probability, to a random space's best continuation, as the "
+                             f"switching GPDM does (default {moves.jump_floor:g}: the paper's "
+                             "graph, candidates and links only; 0.1 tracked walking and gesture "
+                             "better, see the README)")
     parser.add_argument("--iterations", type=int, default=None,
                         help=f"L-BFGS iterations per round (default {seg.max_iter} per segment "
                              "for graph, 100 for gpdm)")
@@ -80,6 +88,7 @@ def train_graph(seqs: list[np.ndarray], spec: FeatureSpec,
     update, close = progress_callback(sum(len(s) for s in seqs), "segment")
     try:
         graph = learn_graph(spec, seqs, seg, CandidateSettings(args.window, args.min_separation),
+                            replace(TransitionSettings(), jump_floor=args.jump_floor),
                             callback=lambda done, _total: update(done))
     finally:
         close()
@@ -112,6 +121,8 @@ def run(args: argparse.Namespace) -> dict:
                          "--threshold > 0")
     if (args.iterations is not None and args.iterations < 1) or args.latent_dim < 1:
         raise InputError("--iterations and --latent-dim must be at least 1")
+    if not 0.0 <= args.jump_floor <= 1.0:  # also refuses NaN
+        raise InputError(f"--jump-floor must be a probability in [0, 1], not {args.jump_floor:g}")
     motions = [load_mocap(m, args) for m in args.mocap]
     check_distinct(args.mocap, [m.source for m in motions])
     spec = FeatureSpec.fit(motions)

@@ -76,7 +76,19 @@ class TransitionSettings:
     """The graph's smallest per-frame probability of leaving a space: a particle leaves with the
     larger of its candidates' probability and this, and one that leaves by the floor goes to a
     uniformly chosen other space, landing on its best continuation there (as the switching
-    baseline does). 0: candidates and links only (the paper's graph)."""
+    baseline does at ``switch_probability``). 0: candidates and links only (the paper's graph).
+    With 0.1 (``gpdmgraph train --jump-floor 0.1``) the graph is the switching GPDM plus its
+    candidates' state-dependent jumps. Why it helps: on the paper's graph the particles crowd
+    into the truth's take, so the weighted mean of their markers gains less from averaging than
+    the switching GPDM's (walking: 19.3 against 21.3 mm, with particles as good one by one;
+    ``benchmarks/estimate_spread.py``). Paired on the README's Table 3 cells (10 cells x 2
+    filter seeds, ``benchmarks/retrack.py --set jump_floor=0.1``, 0.1 - 0): walking -1.5 mm
+    [-1.9, -1.2], jogging -0.2 [-3.0, +2.3], gesture -41.6 [-61.0, -24.2]; on held-out cells
+    (seeds 10-19, new fits and renders, 1 filter seed): walking -2.0 [-2.6, -1.3], jogging +0.6
+    [-3.8, +3.8], gesture -49.8 [-95.2, -14.7]. Against the switching GPDM it is then within the
+    spread on the held-out cells (walking +0.0, jogging -3.7 [-12.0, +3.1], gesture +0.5
+    [-26.1, +25.9]): the candidates add nothing measurable to the constant rate, and the graph's
+    own way of moving between spaces (Fig. 7) is lost, so the default stays the paper's."""
 
     match_window: int = 2
     """Frames on each side over which two frames' poses are compared (their motion matched)."""
