@@ -65,7 +65,10 @@ So the graph does use its particles the way the paper says (more effective parti
 jumpers more often kept, on walking more particles and weight in the truth's space), at 100
 particles as at 1000, but that is not what sets the error here: the baseline's steady uniform
 jumps keep particles in every space, whose weighted mean fits the pose better on walking and
-whose spread keeps some particle near the kata's poses on gesture.
+whose spread keeps some particle near the kata's poses on gesture. This is
+``benchmarks/estimate_spread.py``'s finding at 1000 particles (the averaging gain of the pose,
+5.5 against 7.3 mm), and it holds at 100. Main at b910060 re-tracks these runs to the bit
+(walking graph, 100 particles, 20 of 20).
 """
 
 from __future__ import annotations
