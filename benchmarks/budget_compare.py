@@ -82,12 +82,20 @@ spread. Jogging at 100 comes closest: -9.6 [-22.8, +0.9] (40 runs, ``--repeats 4
 GPDM), and all of it is failed runs: over the runs where neither failed the graph is +1.9 [-3.6,
 +6.6] (40 runs: +0.4 [-3.5, +4.0]); the discordant failures, 5 graph-only against 12
 switching-only of 40, give an exact McNemar p of 0.14. At 50 particles jogging fails in 8 / 10 /
-8 of 20 and the difference is gone (-1.2 [-19.9, +22.1]). The switching GPDM at the graph's own
-leaving rate (``--set switch_probability=0.043``, jogging, 100 particles) fails in 6 of 20, not
-fewer than at 0.1 (7), so jogging's failures do not come from the baseline's extra uniform
-jumps. Gesture fails every run at every count, and the graph is the worst of the three at every
-count (graph - switching above 0 with its interval at 250, 500 and 1000). What the filter does
-inside at these counts is measured by ``benchmarks/budget_inside.py`` (its docstring).
+8 of 20 and the difference is gone (-1.2 [-19.9, +22.1]). Controls on jogging at 100 particles,
+the same 40 runs: the switching GPDM at the graph's own leaving rate (``--set
+switch_probability=0.043``) 66.6 mm, failed 10; the graph with the switching GPDM's uniform
+jumps added (``--set jump_floor=0.1``) 64.0, failed 12 (graph 63.6, failed 7; graph - graph with
+floor -0.4 [-8.1, +6.8], McNemar p 0.30): every failure count from 7 to 14 of 40 is within
+chance of the others, so the graph's fewer jogging failures at 100 particles are not shown to be
+its adaptive jumps. The floor at other counts, graph with floor - switching (20 runs): walking
++0.3 [-1.0, +1.6] (100), +0.4 [-0.7, +1.4] (250); jogging -7.8 [-21.4, +2.6] (100, failed 7 /
+7), +6.7 [+0.9, +13.6] (250, failed 4 / 0); gesture -19.3 [-67.0, +31.3] (100), -2.3 [-44.3,
++34.7] (250), the floor taking the graph's gesture 251.3 to 194.6 at 250 (-56.7 [-101.4,
+-13.2]): with it the graph comes level with the switching GPDM at small counts too, not below.
+Gesture fails every run at every count, and the graph is the worst of the three at every count
+(graph - switching above 0 with its interval at 250, 500 and 1000). What the filter does inside
+at these counts is measured by ``benchmarks/budget_inside.py`` (its docstring).
 """
 
 from __future__ import annotations
