@@ -6,11 +6,15 @@ command -v "$python" >/dev/null 2>&1 || python=python3
 [ -x .venv/bin/python ] || "$python" -m venv .venv
 stamp=.venv/.installed-$(cat pyproject.toml | sha1sum | cut -c1-12)-${GPDMGRAPH_EXTRAS:-none}
 if [ ! -f "$stamp" ]; then
-  .venv/bin/python -m pip install --quiet --upgrade pip
+  # setuptools warns about every editable install in a box of asterisks; it is not a problem
+  # here, and a new user should not have to read it (pip's own errors still show)
+  pip_install() { PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet "$@"; }
+  pip_install --upgrade pip
   if [ -n "${GPDMGRAPH_EXTRAS:-}" ]; then
-    .venv/bin/python -m pip install --quiet -e ".[${GPDMGRAPH_EXTRAS}]"
+    pip_install -e ".[${GPDMGRAPH_EXTRAS}]"
   else
-    .venv/bin/python -m pip install --quiet -e .
+    pip_install -e .
   fi
+  unset -f pip_install
   touch "$stamp"
 fi
