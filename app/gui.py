@@ -109,40 +109,48 @@ class Gui:
         if run_id not in self.registry.run_ids():
             return
         self.filter.close()
-        self._ready = False  # the scene's first frame comes before this tab's plots exist
-        run = self.scene.set_run(run_id)
-        self.playback.set_run(run)
-        self.compare.set_run(run)
-        for panel in self.panels:
-            panel.set_run(run)
-        self.legend.content = scene_legend(run, [])
-        self._ready = True
-        self._frame_changed(self.scene.frame)
+        # Under the scene's lock, as every frame change's handlers run: a frame change from
+        # another thread (a link's frame, the slider) cannot write this tab's numbers from the
+        # panels of the run before, after these have been rebuilt.
+        with self.scene.lock:
+            self._ready = False  # the scene's first frame comes before this tab's plots exist
+            run = self.scene.set_run(run_id)
+            self.playback.set_run(run)
+            self.compare.set_run(run)
+            for panel in self.panels:
+                panel.set_run(run)
+            self.legend.content = scene_legend(run, [])
+            self._ready = True
+            self._frame_changed(self.scene.frame)
 
     def compare_runs(self, run_ids: list[str]) -> None:
         """Show these other runs of the capture beside the selected one."""
-        run = self.scene.run
-        if run is None:
-            return
-        self._ready = False
-        compared = self.scene.set_compared(run_ids)
-        self.coach.set_run(run)
-        self.legend.content = scene_legend(run, compared)
-        self._ready = True
-        self._frame_changed(self.scene.frame)
+        with self.scene.lock:  # see select_run
+            run = self.scene.run
+            if run is None:
+                return
+            self._ready = False
+            compared = self.scene.set_compared(run_ids)
+            self.coach.set_run(run)
+            self.legend.content = scene_legend(run, compared)
+            self._ready = True
+            self._frame_changed(self.scene.frame)
 
     def apply_link(self, state: LinkState) -> None:
-        """Go where a link points: its run, compared runs, frame and view."""
-        if state.run is not None and (self.scene.run is None or state.run != self.scene.run.id):
-            self.run_select.value = state.run      # selects it (the dropdown's callback)
-            if self.scene.run is None or self.scene.run.id != state.run:
-                self.select_run(state.run)
-        if state.compare:
-            self.compare.select(list(state.compare))
-        if state.frame is not None:
-            self.playback.go_to(state.frame)
-        if state.view is not None:
-            self.scene.set_view(state.view)
+        """Go where a link points: its run, compared runs, frame and view (all of it under the
+        scene's lock, so the watcher's refresh of the run list cannot undo half of it)."""
+        with self.scene.lock:
+            if state.run is not None and (self.scene.run is None
+                                          or state.run != self.scene.run.id):
+                self.run_select.value = state.run      # selects it (the dropdown's callback)
+                if self.scene.run is None or self.scene.run.id != state.run:
+                    self.select_run(state.run)
+            if state.compare:
+                self.compare.select(list(state.compare))
+            if state.frame is not None:
+                self.playback.go_to(state.frame)
+            if state.view is not None:
+                self.scene.set_view(state.view)
 
     def link_state(self) -> LinkState:
         run = self.scene.run
@@ -196,14 +204,17 @@ class Gui:
         ids = tuple(self.registry.run_ids())
         if ids == self._run_ids:
             return False
-        self._run_ids = ids
-        current = self.scene.run.id if self.scene.run is not None else None
-        self.run_select.options = ids or ("(no runs)",)
-        if current is None and ids:
-            self.select_run(ids[0])
-        elif current is not None:
-            self.compare.set_run(self.scene.run)
-            self.compare.select([c.id for c in self.scene.compared])
+        # on the watcher's thread: the compared runs it keeps are read and set again in one
+        # step, so a link's compare= that lands meanwhile is not dropped
+        with self.scene.lock:
+            self._run_ids = ids
+            current = self.scene.run.id if self.scene.run is not None else None
+            self.run_select.options = ids or ("(no runs)",)
+            if current is None and ids:
+                self.select_run(ids[0])
+            elif current is not None:
+                self.compare.set_run(self.scene.run)
+                self.compare.select([c.id for c in self.scene.compared])
         return True
 
     def close(self) -> None:
