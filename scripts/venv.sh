@@ -7,8 +7,9 @@ command -v "$python" >/dev/null 2>&1 || python=python3
 stamp=.venv/.installed-$(cat pyproject.toml | sha1sum | cut -c1-12)-${GPDMGRAPH_EXTRAS:-none}
 if [ ! -f "$stamp" ]; then
   # setuptools warns about every editable install in a box of asterisks; it is not a problem
-  # here, and a new user should not have to read it (pip's own errors still show)
-  pip_install() { PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet "$@"; }
+  # here, and a new user should not have to read it; nor pip's warnings about index locations
+  # this machine does not have (-qq: errors still show)
+  pip_install() { PYTHONWARNINGS=ignore .venv/bin/python -m pip install --quiet --quiet "$@"; }
   pip_install --upgrade pip
   if [ -n "${GPDMGRAPH_EXTRAS:-}" ]; then
     pip_install -e ".[${GPDMGRAPH_EXTRAS}]"
