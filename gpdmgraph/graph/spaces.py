@@ -87,8 +87,9 @@ class TransitionSettings:
     (seeds 10-19, new fits and renders, 1 filter seed): walking -2.0 [-2.6, -1.3], jogging +0.6
     [-3.8, +3.8], gesture -49.8 [-95.2, -14.7]. Against the switching GPDM it is then within the
     spread on the held-out cells (walking +0.0, jogging -3.7 [-12.0, +3.1], gesture +0.5
-    [-26.1, +25.9]): the candidates add nothing measurable to the constant rate, and the graph's
-    own way of moving between spaces (Fig. 7) is lost, so the default stays the paper's."""
+    [-26.1, +25.9]): the candidates add nothing measurable to the constant rate; across takes it
+    fails 3 of 10 runs (none without it), and the graph's own way of moving between spaces
+    (Fig. 7) is lost, so the default stays the paper's."""
 
     match_window: int = 2
     """Frames on each side over which two frames' poses are compared (their motion matched)."""
