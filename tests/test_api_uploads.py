@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from app_fixtures import HOST, PORT, make_state
 from fastapi.testclient import TestClient
+from vision_fixtures import read_video
 
 from app.api import create_app
 from app.convert import ConvertError, convert_to_mp4
@@ -30,19 +31,6 @@ def _video(path: Path, fourcc: str) -> list[np.ndarray]:
         frames.append(image)
     writer.release()
     return frames
-
-
-def _read(path: Path) -> tuple[list[np.ndarray], float]:
-    capture = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, image = capture.read()
-        if not ok:
-            break
-        frames.append(image)
-    fps = capture.get(cv2.CAP_PROP_FPS)
-    capture.release()
-    return frames, fps
 
 
 def _square_x(frames: list[np.ndarray]) -> np.ndarray:
@@ -75,7 +63,7 @@ def test_an_avi_or_mov_upload_becomes_the_same_frames_as_mp4(client, tmp_path, s
     assert answer.json() == {"path": "mine/clip.mp4", "bytes": (folder / "clip.mp4").stat().st_size,
                              "converted_from": source.name, "frames": FRAMES, "fps": FPS}
     assert [p.name for p in folder.iterdir()] == ["clip.mp4"]  # no original, no temporary
-    frames, fps = _read(folder / "clip.mp4")
+    frames, fps = read_video(folder / "clip.mp4")
     assert (len(frames), fps) == (FRAMES, FPS)
     assert np.abs(_square_x(frames) - _square_x(sent)).max() < 0.5  # in order, through codecs
     again = _upload(client, source.name, source.read_bytes())

@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 from app_fixtures import RUN_ID, make_data
+from vision_fixtures import read_video
 
 from app.exports import overlay_video
 from app.geometry import cone_polygons
@@ -22,13 +23,7 @@ def exported(tmp_path_factory) -> tuple:
     run = registry.run(RUN_ID)
     video = registry.video(run.bundle_path)
     out = overlay_video(run, video, data / "o.mp4")
-    capture = cv2.VideoCapture(str(out))
-    frames = []
-    while True:
-        ok, frame = capture.read()
-        if not ok:
-            break
-        frames.append(frame)
+    frames, _ = read_video(out)
     source = [video.image(t) for t in range(video.n_frames)]
     return run, source, frames, BodyModel.from_markers(run.truth), video.bundle.camera
 

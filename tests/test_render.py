@@ -8,7 +8,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from vision_fixtures import walk_bundle, walk_camera, walk_landmarks
+from vision_fixtures import read_video, walk_bundle, walk_camera, walk_landmarks
 
 from gpdmgraph.cli import main
 from gpdmgraph.errors import BundleError, CameraError
@@ -21,14 +21,7 @@ def test_walk_bundle_opens_with_opencv_and_truth_lies_on_the_body():
     path = walk_bundle()
     assert sorted(p.name for p in path.iterdir()) == [
         "background.png", "camera.json", "meta.json", "truth.npz", "video.mp4"]
-    capture = cv2.VideoCapture(str(path / "video.mp4"))
-    frames = []
-    while True:
-        ok, frame = capture.read()
-        if not ok:
-            break
-        frames.append(frame)
-    capture.release()
+    frames, _ = read_video(path / "video.mp4")
     assert len(frames) == 150 and all(f.shape == (480, 640, 3) for f in frames)
     bundle = CaptureBundle.open(path)
     assert len(bundle) == 150 and bundle.truth.markers.shape == (150, 15, 3)

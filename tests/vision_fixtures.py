@@ -8,6 +8,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from gpdmgraph import datasets
@@ -69,3 +70,17 @@ def protocol_start(protocol: str, frames: int, folder: Path, seed: int = 3):
         observations = [bundle.observation(i) for i in range(frames)]
         camera, truth = bundle.camera, bundle.truth
     return path, motion, spec, observations, camera, truth
+
+
+def read_video(path: Path) -> tuple[list[np.ndarray], float]:
+    """Every frame of a video file as OpenCV reads it (BGR), and its frame rate."""
+    capture = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        frames.append(image)
+    fps = capture.get(cv2.CAP_PROP_FPS)
+    capture.release()
+    return frames, fps
