@@ -439,7 +439,17 @@ def test_recording_opens_offline_with_no_server(demo_data, tmp_path: Path) -> No
             time.sleep(0.25)
             first = canvas()
         body = _orange_pixels(first) > 300
-        plays = _until(lambda: np.abs(first.astype(int) - canvas()).mean() > 0.05, 15.0)
+        # playing: two pictures taken while it runs differ (the 30-frame demo loops in half a
+        # second; software WebGL on a loaded machine can hold one picture for many seconds,
+        # which once outlasted a 15 s wait for a change from the first)
+        seen = [first, first]  # the first picture and the last one taken
+
+        def changed() -> bool:
+            now = canvas()
+            moved = any(np.abs(now.astype(int) - old).mean() > 0.05 for old in seen)
+            seen[1] = now
+            return moved
+        plays = _until(changed, 30.0)
         browser.close()
     assert remote == [], f"the recording asked the network for {remote[:3]}"
     assert first.std() > 5.0, "the recording's canvas is blank"
