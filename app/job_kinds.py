@@ -17,6 +17,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app import pipeline
+from app.convert import convert_to_mp4
 from app.exports import overlay_path, overlay_video
 from app.jobs import JobKind, JobParamError, Report
 from app.runs import MODEL_SUFFIX, RUN_SUFFIX, PathOutsideError, Registry, inside
@@ -134,6 +135,39 @@ class OverlayParams(_Params):
     run: str = Field(min_length=1, json_schema_extra=_choices("runs"), description="run id")
     truth: bool = Field(True, description="draw the ground truth too, when the run has it")
     overwrite: bool = Field(True, description="replace this run's previous overlay export")
+
+
+class ConvertParams(_Params):
+    """Convert an uploaded .avi or .mov video to the .mp4 a capture bundle reads (started by
+    ``POST /api/uploads``, which receives the file first; not from a form)."""
+
+    received: str = Field(min_length=1, description="the upload as received (a hidden file "
+                                                    "beside out), removed when the job ends")
+    name: str = Field(min_length=1, description="the name it was uploaded as")
+    out: str = Field(min_length=1, description="the .mp4 to write")
+    overwrite: bool = Field(False, description="replace a file of that name (never one in use)")
+    limit_bytes: int | None = Field(None, ge=1, description="largest .mp4 kept (the upload "
+                                                           "limit)")
+
+
+CONVERT_SHARE = 0.9
+"""Of a conversion's progress, the share of reading and re-encoding the frames; the rest is
+reading the .mp4 back to check it (here 5 % of the time for a plain picture, 17 % for noise at
+640 x 480: the check decodes every frame but neither converts colours nor encodes)."""
+
+
+def convert_progress(report: Report) -> Callable[[int, int, str], None]:
+    """``convert_to_mp4``'s progress as a job's: frames converted over frames declared (then
+    frames checked over frames converted), with the frame counts in the message."""
+    def progress(done: int, total: int, stage: str) -> None:
+        if stage == "converting":
+            of = f"/{total}" if total else " (the file does not say how many)"
+            report(CONVERT_SHARE * done / total if total else 0.0,
+                   f"converting frame {done}{of}")
+        else:
+            report(CONVERT_SHARE + (1 - CONVERT_SHARE) * done / max(total, 1),
+                   f"checking the .mp4: frame {done}/{total}")
+    return progress
 
 
 def free_name(data_dir: Path, folder: str, stem: str, suffix: str,
@@ -369,6 +403,30 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
         return {"run": p.run, "file": out.relative_to(data_dir).as_posix(),
                 "download": download, "url": link(download)}
 
+    # -- convert (an upload's; app.routers.uploads starts it) ---------------------------------
+    def resolve_convert(p: ConvertParams, _taken: Taken) -> ConvertParams:
+        if not _inside(data_dir, "received", p.received).is_file():
+            raise JobParamError([("received", f"no received upload {p.received!r}")])
+        _check_suffix(p.out, ".mp4")
+        _inside(data_dir, "out", p.out)
+        return p
+
+    def run_convert(p: ConvertParams, report: Report) -> dict:
+        target = inside(data_dir, p.out)
+        folder = target.parent.relative_to(data_dir).as_posix()
+        try:
+            info = convert_to_mp4(inside(data_dir, p.received), target, p.name, p.overwrite,
+                                  p.limit_bytes, progress=convert_progress(report))
+        except FileExistsError:
+            raise InputError(f"{target.name} appeared in {folder!r} while {p.name} was "
+                             "converted; upload it again under another name, or with "
+                             "overwrite=true to replace it") from None
+        return {"path": p.out, "bytes": target.stat().st_size, "converted_from": p.name,
+                "frames": info["frames"], "fps": info["fps"]}
+
+    def release_convert(p: ConvertParams) -> None:
+        inside(data_dir, p.received).unlink(missing_ok=True)
+
     def words(params: type[BaseModel]) -> Callable[[str], str]:
         return lambda message: web_words(message, data_dir, params.model_fields)
 
@@ -383,4 +441,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
         "overlay": JobKind("Export the overlay video", OverlayParams, run_overlay,
                            resolve_overlay, lambda p: {"run": overlay_path(data_dir, p.run)},
                            words(OverlayParams)),
+        "convert": JobKind("Convert an uploaded video", ConvertParams, run_convert,
+                           resolve_convert, lambda p: {"out": inside(data_dir, p.out)},
+                           release=release_convert, internal=True),
     }

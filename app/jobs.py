@@ -1,4 +1,5 @@
-"""Background jobs (training, rendering, tracking, exports) with forms, progress and cancel.
+"""Background jobs (training, rendering, tracking, exports, an upload's conversion) with forms,
+progress and cancel.
 
 A job kind (:class:`JobKind`) is a pydantic model of its parameters (the form: fields, defaults,
 limits, help) and a function ``run(params, report) -> dict``. :meth:`JobManager.start` checks
@@ -62,7 +63,12 @@ class JobKind:
     here (a file that is not there) by raising :class:`JobParamError`;
     ``outputs(params)`` names the files the job will write, by field, which must not exist
     unless ``params.overwrite``; ``words(message)`` puts a failed job's error in the form's
-    words (a command-line flag as the field it stands for).
+    words (a command-line flag as the field it stands for). ``release(params)`` is called once
+    the job has ended, whatever its end (done, failed, cancelled, also cancelled before it
+    started or when the server stops with it queued): it removes what the job was handed (an
+    upload's received file). An ``internal`` kind is started by the app itself (an upload's
+    conversion), never from a form: ``GET /api/jobs/kinds`` leaves it out and ``POST
+    /api/jobs`` refuses it.
     """
 
     title: str
@@ -71,6 +77,8 @@ class JobKind:
     resolve: Callable[[Any, Callable[[Path], bool]], Any] | None = None
     outputs: Callable[[Any], dict[str, Path]] | None = None
     words: Callable[[str], str] | None = None
+    release: Callable[[Any], None] | None = None
+    internal: bool = False
 
     def form(self) -> dict:
         """What the jobs page builds its form from: the title and the JSON schema."""
@@ -96,6 +104,9 @@ class Job:
     """Raised by one on every change of the job (state, progress, result), under the lock."""
     cancel_event: threading.Event = field(default_factory=threading.Event, repr=False)
     outputs: dict[str, Path] = field(default_factory=dict, repr=False)
+    checked: Any = field(default=None, repr=False)
+    """The checked parameters (the kind's model) the job runs with."""
+    released: bool = field(default=False, repr=False)
 
     def to_dict(self) -> dict:
         """The job as the API shows it (take it under the manager's lock:
@@ -164,12 +175,22 @@ class JobManager:
             except Exception:  # a listener's bug must not stop the job
                 log.exception("job listener failed")
 
-    def validate(self, kind: str, params: dict) -> tuple[BaseModel, dict[str, Path]]:
-        """The checked parameters and the outputs of a job (JobParamError when refused)."""
+    def public_kinds(self) -> dict[str, JobKind]:
+        """The kinds a form may start (not the app's own, such as an upload's conversion)."""
+        return {name: spec for name, spec in self.kinds.items() if not spec.internal}
+
+    def validate(self, kind: str, params: dict,
+                 internal: bool = False) -> tuple[BaseModel, dict[str, Path]]:
+        """The checked parameters and the outputs of a job (JobParamError when refused); an
+        internal kind only when ``internal`` (the app starts it, not a request's body)."""
         if kind not in self.kinds:
             raise JobParamError([("kind", f"unknown job kind {kind!r}; known: "
-                                          f"{', '.join(sorted(self.kinds))}")])
+                                          f"{', '.join(sorted(self.public_kinds()))}")])
         spec = self.kinds[kind]
+        if spec.internal and not internal:
+            raise JobParamError([("kind", f"a {kind!r} job is started by the app itself "
+                                          f"({spec.title.lower()}), not by a request; known: "
+                                          f"{', '.join(sorted(self.public_kinds()))}")])
         try:
             model = spec.params.model_validate(params)
         except ValidationError as exc:
@@ -200,19 +221,38 @@ class JobManager:
                 raise JobParamError([(name, f"{path.name} {why}; choose another name or set "
                                             "overwrite")], status=409)
 
-    def start(self, kind: str, params: dict) -> Job:
-        """Check the parameters and queue a job (JobParamError when refused)."""
+    def start(self, kind: str, params: dict, internal: bool = False) -> Job:
+        """Check the parameters and queue a job (JobParamError when refused); ``internal``
+        lets the app start one of its own kinds (:attr:`JobKind.internal`)."""
         with self._start_lock:
-            model, outputs = self.validate(kind, params)
+            model, outputs = self.validate(kind, params, internal)
             job = Job(uuid.uuid4().hex[:12], kind, model.model_dump(mode="json"),
-                      outputs=outputs, revision=1)
+                      outputs=outputs, revision=1, checked=model)
             with self._lock:
                 self._jobs[job.id] = job
         self._changed(job)
         self._pool.submit(self._run, job, model)
         return job
 
+    def _release(self, job: Job) -> None:
+        """The kind's ``release`` of this job, once (see :class:`JobKind`)."""
+        release = self.kinds[job.kind].release
+        with self._lock:
+            if job.released or release is None:
+                return
+            job.released = True
+        try:
+            release(job.checked)
+        except Exception:  # what is left behind is logged; the job's end stands
+            log.exception("job %s (%s): releasing its files failed", job.id, job.kind)
+
     def _run(self, job: Job, model: BaseModel) -> None:
+        try:
+            self._run_job(job, model)
+        finally:
+            self._release(job)  # already released by _finish unless that failed
+
+    def _run_job(self, job: Job, model: BaseModel) -> None:
         if job.cancel_event.is_set():
             self._finish(job, "cancelled", error="cancelled before it started")
             return
@@ -254,6 +294,7 @@ class JobManager:
 
     def _finish(self, job: Job, state: str, result: dict | None = None,
                 error: str | None = None) -> None:
+        self._release(job)  # before the end is seen: a page told "done" sees no leftovers
         with self._lock:
             job.state = state
             job.result = result
@@ -302,6 +343,10 @@ class JobManager:
         return job
 
     def shutdown(self) -> None:
+        """Cancel every job; a queued one never runs, and what it was handed is released."""
         for job in self.list():
             job.cancel_event.set()
         self._pool.shutdown(wait=False, cancel_futures=True)
+        for job in self.list():
+            if job.state == "queued":
+                self._release(job)

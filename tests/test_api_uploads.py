@@ -1,36 +1,49 @@
 """A video uploaded as .avi or .mov is stored as the .mp4 a capture bundle reads, frame for frame
 at its frame rate; one OpenCV cannot read, or that is cut short, is refused saying how to convert
-it by hand. Before, the upload kept clip.avi as it came, and no bundle could use it."""
+it by hand. Before, the upload kept clip.avi as it came, and no bundle could use it.
+
+The conversion is a background job (kind ``convert``), not part of the request: the upload
+answers 202 with the job as soon as the file is received and its first frame read, the job
+reports frames converted over frames declared, can be cancelled, and the .mp4 appears whole when
+it is done; a failed or cancelled conversion leaves nothing in the folder. Before, the request
+decoded and re-encoded every frame itself (minutes for a long video) and answered 201 at the end.
+These run against a real server (uvicorn and viser on free ports) over HTTP."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import cv2
+import httpx2 as httpx
 import numpy as np
 import pytest
-from app_fixtures import HOST, PORT, make_state
-from fastapi.testclient import TestClient
+from app_fixtures import start_server
 from vision_fixtures import read_video
 
-from app.api import create_app
 from app.convert import ConvertError, convert_to_mp4
+from app.job_kinds import CONVERT_SHARE
 
 FRAMES, FPS, SIZE = 30, 25.0, (64, 48)
+LONG_FRAMES, LONG_SIZE = 3000, (320, 240)
+"""A video whose conversion takes seconds here (1.5 s on one core, more under load)."""
+JOB_TIMEOUT_S = 120.0
 
 
-def _video(path: Path, fourcc: str) -> list[np.ndarray]:
-    """A small video whose frame i is black with a white square at x = i..i+15."""
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), FPS, SIZE)
+def _video(path: Path, fourcc: str, frames: int = FRAMES,
+           size: tuple[int, int] = SIZE) -> list[np.ndarray]:
+    """A small video whose frame i is black with a white square at x = i..i+15 (mod width)."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), FPS, size)
     assert writer.isOpened()
-    frames = []
-    for i in range(FRAMES):
-        image = np.zeros((SIZE[1], SIZE[0], 3), np.uint8)
-        image[16:32, i:i + 16] = 255
+    out = []
+    for i in range(frames):
+        image = np.zeros((size[1], size[0], 3), np.uint8)
+        x = i % (size[0] - 16)
+        image[16:32, x:x + 16] = 255
         writer.write(image)
-        frames.append(image)
+        out.append(image)
     writer.release()
-    return frames
+    return out
 
 
 def _square_x(frames: list[np.ndarray]) -> np.ndarray:
@@ -38,53 +51,166 @@ def _square_x(frames: list[np.ndarray]) -> np.ndarray:
     return np.array([np.nonzero(f[..., 1] > 128)[1].mean() - 7.5 for f in frames])
 
 
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    app = start_server(tmp_path_factory.mktemp("uploads") / "data")
+    yield app
+    app.stop()
+
+
 @pytest.fixture()
-def client(tmp_path: Path):
-    state = make_state(tmp_path / "data")
-    with TestClient(create_app(state), base_url=f"http://{HOST}:{PORT}") as test_client:
-        yield test_client
-    state.jobs.shutdown()
+def http(server):
+    with httpx.Client(base_url=server.url, timeout=60) as client:
+        yield client
 
 
-def _upload(client: TestClient, name: str, content: bytes, **params):
-    return client.post("/api/uploads", params={"dest": "mine", "kind": "video", **params},
-                       files={"file": (name, content)})
+def _upload(http, name: str, content: bytes, dest: str, **params):
+    return http.post("/api/uploads", params={"dest": dest, "kind": "video", **params},
+                     files={"file": (name, content)})
+
+
+def _wait(http, job_id: str, timeout_s: float = JOB_TIMEOUT_S) -> dict:
+    """The job's copy once it has ended (done, failed, cancelled)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        job = http.get(f"/api/jobs/{job_id}").json()
+        if job["state"] not in ("queued", "running") or time.monotonic() > deadline:
+            return job
+        time.sleep(0.05)
+
+
+def _names(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
 
 
 @pytest.mark.parametrize("suffix, fourcc", [(".avi", "MJPG"), (".mov", "mp4v"),
                                             (".AVI", "XVID")])
-def test_an_avi_or_mov_upload_becomes_the_same_frames_as_mp4(client, tmp_path, suffix,
+def test_an_avi_or_mov_upload_becomes_the_same_frames_as_mp4(server, http, tmp_path, suffix,
                                                              fourcc) -> None:
     source = tmp_path / f"clip{suffix}"
     sent = _video(source, fourcc)
-    answer = _upload(client, source.name, source.read_bytes())
-    assert answer.status_code == 201, answer.text
-    folder = tmp_path / "data/mine"
-    assert answer.json() == {"path": "mine/clip.mp4", "bytes": (folder / "clip.mp4").stat().st_size,
-                             "converted_from": source.name, "frames": FRAMES, "fps": FPS}
-    assert [p.name for p in folder.iterdir()] == ["clip.mp4"]  # no original, no temporary
+    dest = f"mine{suffix[1:]}"
+    answer = _upload(http, source.name, source.read_bytes(), dest)
+    assert answer.status_code == 202, answer.text
+    job = answer.json()
+    assert job["kind"] == "convert" and job["state"] in ("queued", "running")
+    assert answer.headers["location"] == f"/api/jobs/{job['id']}"
+    assert job["params"]["out"] == f"{dest}/clip.mp4" and job["params"]["name"] == source.name
+    done = _wait(http, job["id"])
+    assert done["state"] == "done", done
+    folder = server.data_dir / dest
+    assert done["result"] == {"path": f"{dest}/clip.mp4",
+                              "bytes": (folder / "clip.mp4").stat().st_size,
+                              "converted_from": source.name, "frames": FRAMES, "fps": FPS}
+    assert done["progress"] == 1.0
+    assert _names(folder) == ["clip.mp4"]  # no original, no temporary
     frames, fps = read_video(folder / "clip.mp4")
     assert (len(frames), fps) == (FRAMES, FPS)
     assert np.abs(_square_x(frames) - _square_x(sent)).max() < 0.5  # in order, through codecs
-    again = _upload(client, source.name, source.read_bytes())
+    again = _upload(http, source.name, source.read_bytes(), dest)
     assert again.status_code == 409 and "clip.mp4 exists" in again.json()["detail"]
-    replaced = _upload(client, source.name, source.read_bytes(), overwrite="true")
-    assert replaced.status_code == 201
+    assert _names(folder) == ["clip.mp4"]
+    replaced = _upload(http, source.name, source.read_bytes(), dest, overwrite="true")
+    assert replaced.status_code == 202
+    assert _wait(http, replaced.json()["id"])["state"] == "done"
+    assert _names(folder) == ["clip.mp4"]
 
 
-def test_an_unreadable_or_cut_video_is_refused_saying_how_to_convert(client, tmp_path) -> None:
-    answer = _upload(client, "holiday.mov", b"not a video at all" * 100)
+def test_the_upload_answers_before_the_conversion_which_reports_and_can_be_cancelled(
+        server, http, tmp_path) -> None:
+    source = tmp_path / "long.avi"
+    _video(source, "MJPG", LONG_FRAMES, LONG_SIZE)
+    seen: list[dict] = []
+    server.jobs.subscribe(lambda copy: seen.append(copy) if copy["kind"] == "convert" else None)
+    folder = server.data_dir / "long"
+
+    started = time.monotonic()
+    answer = _upload(http, source.name, source.read_bytes(), "long")
+    answered_s = time.monotonic() - started
+    assert answer.status_code == 202, answer.text
+    mine = answer.json()["id"]
+    assert not (folder / "long.mp4").exists()  # not yet: the request did not convert it
+    # another upload of that name while it converts: refused, its received file removed
+    clash = _upload(http, source.name, source.read_bytes(), "long")
+    assert clash.status_code == 409, clash.text
+    assert "will be written by a queued job" in clash.json()["detail"]
+    done = _wait(http, mine)
+    assert done["state"] == "done", done
+    job_s = done["finished"] - done["created"]
+    assert answered_s < job_s, (answered_s, job_s)
+    assert done["result"]["frames"] == LONG_FRAMES
+    assert _names(folder) == ["long.mp4"]
+    # progress: frames converted over frames declared, then the .mp4 checked, never back
+    running = [c for c in seen if c["id"] == mine and c["state"] == "running" and c["message"]]
+    assert running, seen
+    progress = [c["progress"] for c in running]
+    assert progress == sorted(progress) and 0 < progress[0] < CONVERT_SHARE and progress[-1] <= 1.0
+    converting = [c for c in running if c["message"].startswith("converting frame ")]
+    assert converting and converting[0]["message"].endswith(f"/{LONG_FRAMES}")
+    done_frames = int(converting[0]["message"].split()[2].split("/")[0])
+    assert converting[0]["progress"] == pytest.approx(CONVERT_SHARE * done_frames / LONG_FRAMES)
+
+    # cancelled while it converts: no .mp4, no temporary file, no received upload
+    again = _upload(http, "later.avi", source.read_bytes(), "long")
+    assert again.status_code == 202
+    job_id = again.json()["id"]
+    deadline = time.monotonic() + JOB_TIMEOUT_S
+    while http.get(f"/api/jobs/{job_id}").json()["progress"] == 0:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert http.post(f"/api/jobs/{job_id}/cancel").status_code == 200
+    cancelled = _wait(http, job_id)
+    assert cancelled["state"] == "cancelled" and cancelled["progress"] < CONVERT_SHARE, cancelled
+    assert _names(folder) == ["long.mp4"]
+
+
+def test_an_unreadable_video_is_refused_at_once_and_a_cut_one_fails_its_job(
+        server, http, tmp_path) -> None:
+    answer = _upload(http, "holiday.mov", b"not a video at all" * 100, "bad")
     assert answer.status_code == 422
     assert answer.json()["detail"] == (
         "holiday.mov: OpenCV cannot read it as a video; convert it yourself, e.g. ffmpeg -i "
         "holiday.mov -c:v mpeg4 -q:v 2 holiday.mp4")
+    folder = server.data_dir / "bad"
+    assert _names(folder) == []
     source = tmp_path / "cut.avi"
     _video(source, "MJPG")
     data = source.read_bytes()
-    answer = _upload(client, "cut.avi", data[: len(data) // 2])
+    answer = _upload(http, "cut.avi", data[: len(data) // 2], "bad")
+    assert answer.status_code == 202, answer.text
+    failed = _wait(http, answer.json()["id"])
+    assert failed["state"] == "failed"
+    assert failed["error"].startswith("cut.avi: it says 30 frames and OpenCV reads ")
+    assert failed["error"].endswith("; convert it yourself, e.g. ffmpeg -i cut.avi -c:v mpeg4 "
+                                    "-q:v 2 cut.mp4")
+    assert _names(folder) == []
+
+
+def test_a_conversion_is_not_a_form_nor_a_job_a_request_may_start(http) -> None:
+    assert "convert" not in http.get("/api/jobs/kinds").json()
+    answer = http.post("/api/jobs", json={"kind": "convert", "params": {
+        "received": "x/.upload-1.avi", "name": "x.avi", "out": "x/x.mp4"}})
     assert answer.status_code == 422
-    assert answer.json()["detail"].startswith("cut.avi: it says 30 frames and OpenCV reads ")
-    assert [p.name for p in (tmp_path / "data/mine").iterdir()] == []
+    (error,) = answer.json()["detail"]
+    assert error["loc"] == ["body", "kind"] and "started by the app itself" in error["msg"]
+
+
+def test_a_server_stopped_with_conversions_queued_leaves_no_received_file(tmp_path) -> None:
+    source = tmp_path / "long.avi"
+    _video(source, "MJPG", LONG_FRAMES, LONG_SIZE)
+    app = start_server(tmp_path / "data")
+    try:
+        with httpx.Client(base_url=app.url, timeout=60) as http:
+            ids = [_upload(http, f"v{i}.avi", source.read_bytes(), "q").json()["id"]
+                   for i in range(2)]
+        assert [app.jobs.get(i).state for i in ids][1] == "queued"
+        assert len([n for n in _names(tmp_path / "data/q") if n.startswith(".upload-")]) == 2
+    finally:
+        app.stop()
+    deadline = time.monotonic() + 30
+    while _names(tmp_path / "data/q") and time.monotonic() < deadline:
+        time.sleep(0.05)  # the running one stops at its next progress report
+    assert _names(tmp_path / "data/q") == []
 
 
 def test_the_converted_video_keeps_to_the_limits(tmp_path) -> None:
@@ -99,3 +225,24 @@ def test_the_converted_video_keeps_to_the_limits(tmp_path) -> None:
     with pytest.raises(FileExistsError):
         convert_to_mp4(source, tmp_path / "c.mp4", "clip.avi")
     assert (tmp_path / "c.mp4").read_bytes() == b"there first"
+
+
+def test_a_progress_that_raises_stops_the_conversion_leaving_nothing(tmp_path) -> None:
+    source = tmp_path / "clip.avi"
+    _video(source, "MJPG")
+    told: list[tuple[int, int, str]] = []
+
+    def progress(done: int, total: int, stage: str) -> None:
+        told.append((done, total, stage))
+        if done == 20:
+            raise KeyboardInterrupt  # anything: a cancelled job raises its own
+
+    with pytest.raises(KeyboardInterrupt):
+        convert_to_mp4(source, tmp_path / "a.mp4", "clip.avi", progress=progress)
+    assert told == [(10, FRAMES, "converting"), (20, FRAMES, "converting")]
+    assert _names(tmp_path) == ["clip.avi"]
+    told.clear()
+    convert_to_mp4(source, tmp_path / "b.mp4", "clip.avi", progress=lambda *a: told.append(a))
+    assert told == [(10, FRAMES, "converting"), (20, FRAMES, "converting"),
+                    (30, FRAMES, "converting"), (10, FRAMES, "checking"),
+                    (20, FRAMES, "checking"), (30, FRAMES, "checking")]

@@ -382,3 +382,43 @@ def test_the_scene_jobs_tab_shows_a_job_started_elsewhere(server, browser, demo_
     near = np.abs(image - np.array(done[::-1])).max(axis=2) <= 30
     assert near.sum() > 200, f"the done bar is not drawn ({near.sum()} pixels of its colour)"
     page.close()
+
+
+def test_an_uploaded_avi_converts_as_a_job_on_the_jobs_page_and_in_the_scene(
+        server, browser, demo_data, tmp_path) -> None:
+    """An .avi uploaded by a script (the REST API) is converted by a background job, which the
+    jobs page and an open scene's Jobs tab show like any other, ending with the .mp4 it made.
+    Before, the upload converted it inside the request and no page knew of it."""
+    import cv2
+    import httpx2 as httpx
+    import numpy as np
+
+    source = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(source), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (64, 48))
+    for i in range(30):
+        image = np.zeros((48, 64, 3), np.uint8)
+        image[16:32, i:i + 16] = 255
+        writer.write(image)
+    writer.release()
+    jobs = browser.new_page(viewport={"width": 1400, "height": 900})
+    jobs.goto(server.url + "jobs")
+    _live(jobs)
+    scene = browser.new_page(viewport={"width": 1400, "height": 1000})
+    scene.goto(f"{server.scene_url}?run={demo_data.run_id}&tab=Jobs")
+    scene.get_by_text("jobs page").first.wait_for(timeout=60_000)  # the tab's table is there
+    answer = httpx.post(server.url + "api/uploads", params={"dest": "uploads", "kind": "video"},
+                        files={"file": ("clip.avi", source.read_bytes())}, timeout=60)
+    assert answer.status_code == 202, answer.text
+    job_id = answer.json()["id"]
+    said = "video uploads/clip.mp4 (30 frames at 25 fps, from clip.avi)"
+    row = jobs.locator(f"#job-{job_id}[data-state=done]")
+    _wait_for_job(row, server)
+    assert row.locator("td").nth(1).inner_text() == "convert"
+    assert row.locator("td.result").inner_text() == said
+    tab = scene.locator(f"tr[data-job='{job_id}'][data-state=done]")
+    _wait_for_job(tab, server)
+    assert tab.locator("td").first.inner_text() == "convert"
+    assert said in tab.locator("xpath=following-sibling::tr[1]").inner_text()
+    assert (server.data_dir / "uploads/clip.mp4").is_file()
+    jobs.close()
+    scene.close()

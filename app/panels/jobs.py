@@ -1,6 +1,6 @@
-"""The Jobs tab: the background jobs (training, rendering, tracking, exports), whoever started
-them (the jobs page, another tab, a script), with their state, progress and end, as the app's
-event feed (:mod:`app.events`) announces them.
+"""The Jobs tab: the background jobs (training, rendering, tracking, exports, an upload's
+conversion), whoever started them (the jobs page, another tab, a script), with their state,
+progress and end, as the app's event feed (:mod:`app.events`) announces them.
 
 Copies of a job arrive from the feed and from a listing (when the tab opens, or every
 :data:`~app.gui.WATCH_EVERY_S` without a feed); the copy of higher ``revision`` wins, as on the
@@ -62,6 +62,11 @@ def _outcome(job: dict, api_url: str) -> str:
         parts.append(f"capture {html.escape(result['bundle'])} · "
                      + _link(f"{api}/jobs?kind=track&bundle={quote(result['bundle'])}",
                              "track it"))
+    if job["kind"] == "convert" and result.get("path"):  # an uploaded .avi or .mov, now .mp4
+        fps = result.get("fps")
+        fps = f"{fps:g}" if isinstance(fps, (int, float)) else fps  # 25, as the jobs page says
+        parts.append(html.escape(f"video {result['path']} ({result.get('frames')} frames at "
+                                 f"{fps} fps, from {result.get('converted_from')})"))
     return " · ".join(parts)
 
 

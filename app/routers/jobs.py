@@ -26,8 +26,9 @@ class JobIn(BaseModel):
 def job_kinds(state: State) -> dict:
     """Each job kind's form: its title, what it does, and the JSON schema of its parameters
     (fields, types, defaults, limits, help; ``x-choices`` names the listing that suggests
-    values)."""
-    return {kind: spec.form() for kind, spec in state.jobs.kinds.items()}
+    values). The app's own kinds are not here: ``convert`` (an .avi or .mov upload's
+    conversion) is started by ``POST /api/uploads`` and is listed with the jobs."""
+    return {kind: spec.form() for kind, spec in state.jobs.public_kinds().items()}
 
 
 @router.get("")

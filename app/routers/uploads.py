@@ -1,7 +1,9 @@
 """``/api/uploads``: files (videos, mocap, camera JSON, images) stored in the data folder.
 
 A video uploaded as ``.avi`` or ``.mov`` is stored as ``.mp4`` (:mod:`app.convert`), the only
-video a capture bundle reads; the original is not kept."""
+video a capture bundle reads; the original is not kept. The request only receives the file and
+reads its first frame; the conversion is a background job (kind ``convert``, on the jobs page
+and in ``/api/jobs`` like the others), so a long video does not hold the request for minutes."""
 
 from __future__ import annotations
 
@@ -11,10 +13,12 @@ from pathlib import Path
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, UploadFile
+from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.convert import CONVERTED, ConvertError, convert_to_mp4
+from app.convert import CONVERTED, ConvertError, probe
 from app.guard import OutputGuard
+from app.jobs import JobParamError
 from app.routers.deps import State
 from app.runs import inside
 from gpdmgraph.atomic import atomic_path
@@ -25,19 +29,43 @@ UPLOAD_KINDS = {"video": (".mp4", ".avi", ".mov"), "mocap": (".amc", ".asf", ".b
                 "camera": (".json",), "image": (".png", ".jpg")}
 
 
-@router.post("", status_code=201)
+CONVERTING = {
+    "description": "an .avi or .mov video, received: its conversion to .mp4 is a background "
+                   "job, and this is the job (as ``POST /api/jobs`` answers: ``id``, ``kind`` "
+                   "``convert``, ``state``, ``progress``, ``params.out`` the .mp4 to come; "
+                   "``Location`` is ``/api/jobs/{id}``). When it is ``done`` its ``result`` is "
+                   "``path``, ``bytes``, ``converted_from``, ``frames``, ``fps``; a video that "
+                   "fails converting ends ``failed`` with ``error`` saying why and how to "
+                   "convert it by hand. The .mp4 appears whole when the job is done, never "
+                   "before; a failed or cancelled job leaves nothing.",
+    "content": {"application/json": {"example": {
+        "id": "3f2a9c1d0b4e", "kind": "convert", "state": "queued", "progress": 0.0,
+        "params": {"received": "mine/.upload-k2j4.avi", "name": "clip.avi",
+                   "out": "mine/clip.mp4", "overwrite": False, "limit_bytes": 209715200},
+        "message": "", "result": None, "error": None, "created": 1766620800.0,
+        "finished": None, "revision": 1}}}}
+
+
+@router.post("", status_code=201, responses={
+    201: {"description": "stored: ``path`` (in the data folder) and ``bytes``"},
+    202: CONVERTING,
+    409: {"description": "a file of that name exists (and not ``overwrite``), is in use, or "
+                         "a queued conversion will write it"},
+    413: {"description": "over the upload limit; nothing is kept"},
+    422: {"description": "an .avi or .mov OpenCV cannot read (no frame, no frame rate)"}})
 async def upload(state: State, request: Request, file: UploadFile,
                  dest: str = Query(..., description="folder inside the data folder"),
                  kind: Literal["video", "mocap", "camera", "image"] = "video",
                  overwrite: bool = Query(False, description="replace a file of that name "
                                                             "(never one in use)")) -> dict:
     """Store a file (a capture bundle's video, a mocap file, ...) in a folder of the data
-    folder; refused with 413 over the size limit (nothing is kept then), with 409 when a file
-    of that name exists and ``overwrite`` is not set, or when the file is in use (the
+    folder (201); refused with 413 over the size limit (nothing is kept then), with 409 when a
+    file of that name exists and ``overwrite`` is not set, or when the file is in use (the
     annotation database, a bundle or model of a run), overwrite or not. A video named
-    ``.avi`` or ``.mov`` is converted to ``.mp4`` of the same name, frame for frame at its
-    frame rate (the answer says ``converted_from``, ``frames`` and ``fps``); one OpenCV cannot
-    read is refused with 422."""
+    ``.avi`` or ``.mov`` becomes ``.mp4`` of the same name, frame for frame at its frame rate,
+    in a background job: the answer is 202 with the job (follow it at ``/api/jobs/{id}`` or
+    ``/api/events``, cancel it at ``/api/jobs/{id}/cancel``); one whose first frame OpenCV
+    cannot read is refused at once with 422."""
     limit = state.upload_limit_bytes
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
@@ -87,22 +115,30 @@ async def _receive(file: UploadFile, handle, limit: int) -> int:
 
 
 async def _converted(file: UploadFile, folder: Path, target: Path, original: str,
-                     overwrite: bool, limit: int, state, exists: HTTPException) -> dict:
-    """The upload received into a hidden temporary file beside the target, converted to the
-    target .mp4 (on a worker thread: it decodes every frame), and the temporary file removed."""
+                     overwrite: bool, limit: int, state, exists: HTTPException) -> JSONResponse:
+    """The upload received into a hidden temporary file beside the target and probed (its
+    first frame, on a worker thread); its conversion to the target .mp4 queued as a job, which
+    removes the temporary file when it ends. Refused here, the temporary file goes at once."""
     fd, name = tempfile.mkstemp(prefix=".upload-", suffix=Path(original).suffix, dir=folder)
     received = Path(name)
     try:
         with os.fdopen(fd, "wb") as handle:
             await _receive(file, handle, limit)
-        info = await run_in_threadpool(convert_to_mp4, received, target, original,
-                                       overwrite, limit)
+        await run_in_threadpool(probe, received, original)
+        job = state.jobs.start("convert", {
+            "received": received.relative_to(state.data_dir).as_posix(), "name": original,
+            "out": target.relative_to(state.data_dir).as_posix(), "overwrite": overwrite,
+            "limit_bytes": limit}, internal=True)
     except ConvertError as exc:
-        raise HTTPException(422, str(exc)) from None
-    except FileExistsError:
-        raise exists from None
-    finally:
         received.unlink(missing_ok=True)
-    return {"path": target.relative_to(state.data_dir).as_posix(),
-            "bytes": target.stat().st_size, "converted_from": original,
-            "frames": info["frames"], "fps": info["fps"]}
+        raise HTTPException(422, str(exc)) from None
+    except JobParamError as exc:
+        received.unlink(missing_ok=True)
+        if exc.status == 409 and target.exists() and not overwrite:
+            raise exists from None  # it appeared while this upload was received
+        raise HTTPException(exc.status, "; ".join(m for _, m in exc.errors)) from None
+    except BaseException:
+        received.unlink(missing_ok=True)
+        raise
+    return JSONResponse(state.jobs.snapshot(job.id), status_code=202,
+                        headers={"Location": f"/api/jobs/{job.id}"})
