@@ -4,6 +4,8 @@
 * :func:`frame_axes` and :func:`camera_views`: the body's place, and the three framings
   (body, latent, camera) of :data:`VIEWS`;
 * :func:`link_segments`: the graph's links drawn as arches between the islands;
+* :func:`island_labels` and :func:`label_height`: each island's name, sized for each view so
+  that neighbours' names never overlap;
 * :func:`best_particles` and :func:`trail_segments`: the estimate's recent trail in latent space.
 
 Scene units are metres (the library's millimetres / 1000), Y up, ground y = 0.
@@ -23,6 +25,18 @@ from gpdmgraph.vision.camera import Camera
 MM = 1e-3
 TRAIL_FRAMES = 20
 VIEWS = ("body", "latent", "camera")
+LABEL_HEIGHT_M = 0.2
+"""An island label's font height where there is room (the latent view): about the size the
+screen-sized labels had there before (12 px at 7 m)."""
+LABEL_MIN_M = 0.06
+"""Below this font height (about 4 px in the body view) a view hides the labels."""
+LABEL_EM_PER_CHAR = 0.52
+"""A label's width per character in font heights ("space 0" measured 0.48 in Chromium's
+sans-serif, rounded up), plus :data:`LABEL_PADDING_EM` of viser's background."""
+LABEL_PADDING_EM = 0.2
+LABEL_GAP = 0.8
+"""Neighbouring labels fill at most this share of the distance between their centres on
+screen, so a gap of at least a fifth is left between them."""
 
 
 @dataclass
@@ -159,6 +173,55 @@ def link_segments(islands: Islands, links: list[tuple[int, int]]) -> np.ndarray:
     mid = 0.5 * (src + dst) + (0.0, 1.0, 0.0) * (0.15 + 0.2 * span) + side
     return np.concatenate([np.stack([src, mid], 1), np.stack([mid, dst], 1)]
                           ).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class IslandLabels:
+    """Each island's name (``space k``) and where it stands: centred above its box (viser's
+    ``anchor="bottom-center"``), sized in scene metres so it shrinks with its island."""
+
+    texts: list[str]
+    positions: np.ndarray  # (K, 3) scene metres
+
+    def widths_em(self) -> np.ndarray:
+        """(K,) each label's width in font heights (an upper bound)."""
+        return np.array([LABEL_EM_PER_CHAR * len(t) + LABEL_PADDING_EM for t in self.texts])
+
+
+def island_labels(islands: Islands, box: float = 0.9) -> IslandLabels:
+    """The islands' labels, each just above its ``box``-sized wireframe."""
+    k = len(islands.origins)
+    return IslandLabels([f"space {i}" for i in range(k)],
+                        islands.origins + (0.0, 0.5 * box + 0.05, 0.0))
+
+
+def label_height(labels: IslandLabels, view: CameraView) -> float:
+    """The font height (scene metres) of the labels seen from ``view``: the largest, up to
+    :data:`LABEL_HEIGHT_M`, at which every two labels next to each other on screen leave a
+    gap (:data:`LABEL_GAP`); 0 when that is under :data:`LABEL_MIN_M` (the view hides them).
+
+    Labels sized in the scene have a width on screen of (height x width in em) / depth in the
+    picture's normalised coordinates, as the distance between their centres is, so the answer
+    holds for every window size and field of view. The views differ: the latent view faces the
+    row of islands; the body view sees it from 35 degrees aside, foreshortened, so its labels
+    are smaller (screen-sized labels overlapped there: "space 0" over "space 1")."""
+    eye = np.asarray(view.position, dtype=np.float64)
+    sight = np.asarray(view.look_at, dtype=np.float64) - eye
+    sight /= max(np.linalg.norm(sight), 1e-12)
+    right = np.cross(sight, (0.0, 1.0, 0.0))
+    right /= max(np.linalg.norm(right), 1e-12)
+    rel = labels.positions - eye
+    depth = rel @ sight
+    front = depth > 0.05
+    if front.sum() < 2:
+        return LABEL_HEIGHT_M
+    x = (rel[front] @ right) / depth[front]
+    half = 0.5 * labels.widths_em()[front] / depth[front]  # half width per metre of height
+    order = np.argsort(x)
+    gaps = np.diff(x[order])
+    need = half[order][:-1] + half[order][1:]
+    height = min(LABEL_HEIGHT_M, float(np.min(LABEL_GAP * gaps / need)))
+    return height if height >= LABEL_MIN_M else 0.0
 
 
 def trail_segments(points: np.ndarray, spaces: np.ndarray, t: int,

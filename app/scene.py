@@ -40,6 +40,7 @@ from app.colors import (
 )
 from app.geometry import Islands, cones_mesh, draw_bodies, fit_to_aspect
 from app.layout import (
+    LABEL_HEIGHT_M,
     MM,
     TRAIL_FRAMES,
     CameraView,
@@ -48,6 +49,8 @@ from app.layout import (
     camera_views,
     frame_axes,
     ground_extent,
+    island_labels,
+    label_height,
     link_segments,
     model_layout,
     trail_segments,
@@ -88,6 +91,9 @@ class SceneView:
         self._best_space: np.ndarray | None = None
         self._handles: dict[str, object] = {}
         self._latent_static: list = []
+        self._labels: list = []
+        """The islands' names (viser label handles), sized per view (:meth:`_show_labels`)."""
+        self._label_heights: dict[str, float] = {}
         self._listeners: list = []
         self._pick_listeners: list = []
         self.compared: list[RunData] = []
@@ -139,6 +145,7 @@ class SceneView:
         scene.reset()
         self._handles.clear()
         self._latent_static.clear()
+        self._labels = []
         mid, extent = ground_extent(run.arrays["estimate_markers"])
         self._handles["ground"] = scene.add_grid(
             "/ground", width=extent, height=extent, plane="xz", cell_size=0.5,
@@ -164,6 +171,8 @@ class SceneView:
         self._latent_anchor, self._latent_row = body + forward * 1.2 + (0.0, 1.7, 0.0), right
         self._build_latent(run, self._latent_anchor, right)
         self.views = camera_views(self.islands, body, forward, self.camera)
+        self._label_heights = {name: label_height(self._island_labels, view)
+                               for name, view in self.views.items()}
         self.set_view("body")
 
     def set_view(self, name: str) -> CameraView | None:
@@ -175,6 +184,7 @@ class SceneView:
         with self.lock:
             self.view_name = name
             self._show_video_background(self.frame)
+            self._show_labels()
         if not isinstance(self.target, viser.ClientHandle):
             self.target.initial_camera.position = view.position
             self.target.initial_camera.look_at = view.look_at
@@ -226,13 +236,19 @@ class SceneView:
         isl = self.islands
         h = self._handles
         static = self._latent_static
+        self._island_labels = island_labels(isl)
+        self._labels = [
+            scene.add_label(f"/latent/space{k}/label", text, position=tuple(position),
+                            font_size_mode="scene", font_scene_height=LABEL_HEIGHT_M,
+                            anchor="bottom-center")
+            for k, (text, position) in enumerate(zip(self._island_labels.texts,
+                                                     self._island_labels.positions,
+                                                     strict=True))]
         for k, traj in enumerate(layout.trajectories):
             pts = isl.to_scene(np.full(len(traj), k), traj)
             if layout.from_model and len(pts) >= 2:
                 static.append(scene.add_spline_catmull_rom(
                     f"/latent/space{k}/trajectory", pts, color=TRAJECTORY_RGB, thickness=0.006))
-            static.append(scene.add_label(f"/latent/space{k}/label", f"space {k}",
-                                          position=tuple(isl.origins[k] + (0.0, 0.5, 0.0))))
             box = scene.add_box(f"/latent/space{k}/box", color=(180, 180, 200),
                                 dimensions=(0.9,) * 3, position=tuple(isl.origins[k]),
                                 wireframe=True)
@@ -316,6 +332,15 @@ class SceneView:
                 callback(t)
         self.target.flush()
 
+    def _show_labels(self) -> None:
+        """The islands' names at this view's size (:func:`app.layout.label_height`: they
+        never overlap there), hidden with the islands or where they would be unreadable."""
+        height = self._label_heights.get(self.view_name, LABEL_HEIGHT_M)
+        for label in self._labels:
+            if height > 0 and label.font_scene_height != height:
+                label.font_scene_height = height
+            label.visible = self._on("latent") and height > 0
+
     def _on(self, layer: str) -> bool:
         """Whether a layer is drawn: chosen by the user, and not hidden by the full-window
         video (which shows the bodies over the video only)."""
@@ -347,6 +372,7 @@ class SceneView:
             self.full_window = on
             for node in self._latent_static:
                 node.visible = self._on("latent")
+            self._show_labels()
             if "ground" in self._handles:
                 self._handles["ground"].visible = not on
         self.set_view("camera" if on else "body")
@@ -482,6 +508,7 @@ class SceneView:
             self.visible[layer] = on
             for node in self._latent_static:
                 node.visible = self._on("latent")
+            self._show_labels()
             frame = self.frame
         self.show_frame(frame)
 
