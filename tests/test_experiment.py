@@ -103,3 +103,34 @@ def test_a_results_folder_moved_elsewhere_still_reports(tmp_path):
     [moved] = collect(tmp_path / "there")
     assert moved["run"] == str(tmp_path / "there" / "cells" / "walking-gpdm-s0.run.npz")
     assert Path(moved["run"]).is_file() and not Path(result["run"]).exists()
+
+
+def test_the_jump_floor_trains_the_graphs_with_it_and_a_folder_holds_one_floor(tmp_path, capsys):
+    """`experiment tracking --jump-floor P` tracks with graphs that leave their space with at
+    least P (as `train --jump-floor`); a results folder made without it is refused for it, by
+    its results and by its saved graphs, and the option refuses what is not a probability."""
+    from gpdmgraph.cli import main
+    from gpdmgraph.errors import InputError
+    from gpdmgraph.experiments.tracking import run_cell
+    from gpdmgraph.graph.io import load_model
+
+    cell = Cell("walking", 0)
+    [floor] = run_cell(cell, tmp_path / "floor", particles=30, methods=("graph",), jump_floor=0.1)
+    [plain] = run_cell(cell, tmp_path / "plain", particles=30, methods=("graph",))
+    assert floor["model"] == {"jump_floor": 0.1} and plain["model"] == {"jump_floor": 0.0}
+    cells = tmp_path / "floor" / "cells"
+    assert load_model(cells / "walking-graph-s0.gpdmgraph.npz").settings.jump_floor == 0.1
+    assert floor["jumps"] > plain["jumps"] + 30  # 0.1 of 30 particles over 120 frames is 360
+    assert "at least probability 0.1 a frame" in table(collect(tmp_path / "floor"))[1]
+    assert "at least probability" not in table(collect(tmp_path / "plain"))[1]
+    with pytest.raises(InputError, match="walking-graph-s0.json.*jumped with"):
+        run_cell(cell, tmp_path / "floor", particles=30, methods=("graph",))
+    (cells / "walking-graph-s0.json").unlink()
+    with pytest.raises(InputError, match="trained with jump floor 0.1, not 0"):
+        run_cell(cell, tmp_path / "floor", particles=30, methods=("graph",))
+    for bad, says in (("1.5", "must be a probability in [0, 1], not 1.5"),
+                      ("-0.1", "must be >= 0, got -0.1"), ("nan", "must be a finite number")):
+        assert main(["experiment", "tracking", "--jump-floor", bad, "--seeds", "1",
+                     "--out", str(tmp_path / "bad")]) == 2
+        assert f"--jump-floor {says}" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

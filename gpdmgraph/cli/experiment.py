@@ -83,6 +83,11 @@ def add_tracking_arguments(parser: argparse.ArgumentParser) -> None:
                         help="temper the likelihood by S while the body is tracked (gpdmgraph "
                              "track --likelihood-scale; default: the filter's "
                              f"{FilterSettings().likelihood_scale}, 1 is the paper's filter)")
+    parser.add_argument("--jump-floor", type=float, default=0.0, metavar="P",
+                        help="train the graphs with this smallest leaving probability "
+                             "(gpdmgraph train --jump-floor; the README measured 0.1); default "
+                             "0, the paper's graph. The switching GPDM and one GPDM are not "
+                             "changed by it")
     parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
                         help="results folder; finished results there are not recomputed")
     parser.add_argument("--workers", type=int,
@@ -104,6 +109,8 @@ def run_tracking(args: argparse.Namespace) -> dict:
     if mixture is not None and not all(0.0 <= v <= 1.0 for v in mixture):
         raise InputError(f"--mixture FLOOR SWITCH must lie in [0, 1], got {args.mixture}")
     scale = args.likelihood_scale
+    if not 0.0 <= args.jump_floor <= 1.0:  # also refuses NaN
+        raise InputError(f"--jump-floor must be a probability in [0, 1], not {args.jump_floor:g}")
     start = time.perf_counter()
     todo = tracking.cells(args.protocols, args.seeds)
     update, close = progress_callback(len(todo) * len(args.methods), "runs")
@@ -112,7 +119,8 @@ def run_tracking(args: argparse.Namespace) -> dict:
         tracking.run_cells(todo, args.out, args.particles, args.methods, args.workers,
                            args.scheduler,
                            on_done=lambda r: (finished.append(r), update(len(finished))),
-                           mixture=mixture, likelihood_scale=scale)
+                           mixture=mixture, likelihood_scale=scale,
+                           jump_floor=args.jump_floor)
     finally:
         close()
     result = tracking.report(args.out)

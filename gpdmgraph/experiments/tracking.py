@@ -70,13 +70,18 @@ def cells(protocols: Sequence[str] = PROTOCOLS, seeds: int = SEEDS) -> list[Cell
     return [Cell(p, s) for p in order for s in range(seeds)]
 
 
-def train_model(protocol: str, method: str, seed: int = 0):
-    """The model a method tracks with, trained from scratch on the protocol's training data."""
+def train_model(protocol: str, method: str, seed: int = 0, jump_floor: float = 0.0):
+    """The model a method tracks with, trained from scratch on the protocol's training data
+    (a graph's smallest leaving probability ``jump_floor``, as ``gpdmgraph train --jump-floor``;
+    it does not change what is learned, only how the graph's particles jump)."""
     from gpdmgraph.graph import learn_model
     from gpdmgraph.graph.segment import SegmentSettings
+    from gpdmgraph.graph.spaces import TransitionSettings
 
-    return learn_model(datasets.protocol(protocol).training_motions(),
-                       "gpdm" if method == "gpdm" else "graph", SegmentSettings(seed=seed))
+    kind = "gpdm" if method == "gpdm" else "graph"
+    moves = TransitionSettings(jump_floor=float(jump_floor) if kind == "graph" else 0.0)
+    return learn_model(datasets.protocol(protocol).training_motions(), kind,
+                       SegmentSettings(seed=seed), settings=moves)
 
 
 def filter_settings(particles: int = 1000, mixture: tuple[float, float] | None = None,
@@ -113,24 +118,47 @@ def recorded_filter(result: dict[str, Any]) -> dict[str, Any]:
     return {**UNTEMPERED, **result.get("filter", old_default)}
 
 
-def _cached(path: Path, settings: FilterSettings) -> dict[str, Any]:
-    """A finished result, if it was tracked with ``settings``."""
+def _model_key(jump_floor: float) -> dict[str, Any]:
+    """What a result records of the graph's jump settings (results without it had none)."""
+    return {"jump_floor": float(jump_floor)}
+
+
+def _cached(path: Path, settings: FilterSettings, jump_floor: float = 0.0) -> dict[str, Any]:
+    """A finished result, if it was tracked with ``settings`` and the graph's ``jump_floor``."""
     result = json.loads(path.read_text())
     made = recorded_filter(result)
     if made != _filter_key(settings):
         raise InputError(f"{path}: this result was tracked with {made}, not with "
                          f"{_filter_key(settings)}; give the experiment another --out")
+    model = result.get("model", _model_key(0.0))
+    if model != _model_key(jump_floor):
+        raise InputError(f"{path}: this result's graph jumped with {model}, not with "
+                         f"{_model_key(jump_floor)}; give the experiment another --out")
     return result
+
+
+def _load_model(path: Path, jump_floor: float):
+    """A cell's saved model, if its graph jumps with ``jump_floor``."""
+    from gpdmgraph.graph.io import load_model
+
+    model = load_model(path)
+    saved = getattr(model.settings, "jump_floor", 0.0)
+    if model.method == "graph" and saved != jump_floor:
+        raise InputError(f"{path}: this graph was trained with jump floor {saved:g}, not "
+                         f"{jump_floor:g}; give the experiment another --out")
+    return model
 
 
 def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
              methods: Sequence[str] = METHODS,
              mixture: tuple[float, float] | None = None,
-             likelihood_scale: float | None = None) -> list[dict[str, Any]]:
+             likelihood_scale: float | None = None,
+             jump_floor: float = 0.0) -> list[dict[str, Any]]:
     """Render, train, track and evaluate one cell for each method with the filter of
-    :func:`filter_settings`; write and return the results (results already on disk are read,
-    not recomputed, and must have been tracked with the same filter)."""
-    from gpdmgraph.graph.io import load_model, save_model
+    :func:`filter_settings` and the graph's ``jump_floor``; write and return the results
+    (results and models already on disk are read, not recomputed, and must have been made with
+    the same settings)."""
+    from gpdmgraph.graph.io import save_model
 
     out = Path(out_dir) / "cells"
     out.mkdir(parents=True, exist_ok=True)
@@ -139,17 +167,17 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
     for method in methods:
         path = out / f"{cell.result_name(method)}.json"
         if path.is_file():
-            results[method] = _cached(path, settings)
+            results[method] = _cached(path, settings, jump_floor)
             continue
         kind = "gpdm" if method == "gpdm" else "graph"
         model_path = out / f"{cell.protocol}-{kind}-s{cell.seed}.gpdmgraph.npz"
         train_seconds = 0.0
         if kind not in models:
             if model_path.is_file():
-                models[kind] = load_model(model_path)
+                models[kind] = _load_model(model_path, jump_floor)
             else:
                 start = time.perf_counter()
-                models[kind] = train_model(cell.protocol, kind, cell.seed)
+                models[kind] = train_model(cell.protocol, kind, cell.seed, jump_floor)
                 train_seconds = time.perf_counter() - start
                 save_model(models[kind], model_path, {"train_seconds": train_seconds})
         if bundle is None:
@@ -163,6 +191,7 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
         per_frame = np.asarray(errors["per_frame_mm"])
         result = {"protocol": cell.protocol, "method": method, "seed": cell.seed,
                   "particles": particles, "filter": _filter_key(settings),
+                  "model": _model_key(jump_floor),
                   "frames": run.n_frames,
                   "spaces": run.header["spaces"],
                   **{key: errors[key] for key in ("mean_error_mm", "root_error_mm",
@@ -188,7 +217,8 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
               scheduler: str | None = None,
               on_done: Callable[[dict], None] | None = None,
               mixture: tuple[float, float] | None = None,
-              likelihood_scale: float | None = None) -> list[dict[str, Any]]:
+              likelihood_scale: float | None = None,
+              jump_floor: float = 0.0) -> list[dict[str, Any]]:
     """Run cells on Dask: the cluster at ``scheduler``, or a ``LocalCluster`` of ``workers``
     single-threaded processes (default: one per core, at most one per cell). Finished cells
     are read from disk without starting a cluster."""
@@ -203,7 +233,8 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
     pending = []
     for cell in todo:
         if _finished(cell, out_dir, methods):
-            done(run_cell(cell, out_dir, particles, methods, mixture, likelihood_scale))
+            done(run_cell(cell, out_dir, particles, methods, mixture, likelihood_scale,
+                          jump_floor))
         else:
             pending.append(cell)
     if not pending:
@@ -219,7 +250,8 @@ def run_cells(todo: Sequence[Cell], out_dir: str | Path, particles: int = 1000,
         with Client(scheduler if scheduler is not None else cluster) as client:
             token = uuid.uuid4().hex[:8]
             futures = [client.submit(run_cell, c, str(out_dir), particles, tuple(methods),
-                                     mixture, likelihood_scale, key=f"cell-{c.name}-{token}",
+                                     mixture, likelihood_scale, jump_floor,
+                                     key=f"cell-{c.name}-{token}",
                                      pure=False)
                        for c in pending]
             for future in as_completed(futures):
@@ -266,6 +298,12 @@ def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]
             rows.append(row)
     lines = [f"Mean 15-marker error over seeds, [95 % bootstrap interval of the mean], median, "
              f"failed runs (some frame > {FAILURE_MM:g} mm):", ""]
+    floors = sorted({r.get("model", _model_key(0.0))["jump_floor"] for r in results
+                     if r["method"] == "graph"} - {0.0})
+    if floors:
+        lines[:0] = [f"The GPDM graphs leave their space with at least probability "
+                     f"{', '.join(f'{f:g}' for f in floors)} a frame (`--jump-floor`), "
+                     f"not the paper's graph.", ""]
     lines += _error_table(rows, datasets.MAIN_PROTOCOLS, paper=True)
     lines += ["", "The graph against each baseline, paired (same render, same seed): mean of "
               "graph - baseline, [95 % bootstrap interval], seeds where the graph is better:", ""]

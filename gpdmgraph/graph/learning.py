@@ -80,10 +80,12 @@ def learn_model(
     method: str,
     segment_settings: SegmentSettings | None = None,
     callback: Callable[[int, int], None] | None = None,
+    settings: TransitionSettings = TransitionSettings(),
 ) -> Model:
     """Fit the pose-vector layout to training motions (each its own sequence) and learn a
     model of them with the default settings (``segment_settings.seed`` seeds the fits' starts,
-    the one GPDM's too); ``callback(done, total)`` follows a graph's segmentation."""
+    the one GPDM's too) and the transition ``settings``; ``callback(done, total)`` follows a
+    graph's segmentation."""
     if method not in METHODS:
         raise InputError(f"unknown training method {method!r}; expected graph or gpdm")
     if not motions:
@@ -91,5 +93,6 @@ def learn_model(
     spec = FeatureSpec.fit(list(motions))
     sequences = [spec.encode(m) for m in motions]
     if method == "gpdm":
-        return learn_single(spec, sequences, seed=(segment_settings or SegmentSettings()).seed)
-    return learn_graph(spec, sequences, segment_settings, callback=callback)
+        return learn_single(spec, sequences, settings=settings,
+                            seed=(segment_settings or SegmentSettings()).seed)
+    return learn_graph(spec, sequences, segment_settings, settings=settings, callback=callback)
