@@ -134,3 +134,21 @@ def test_the_jump_floor_trains_the_graphs_with_it_and_a_folder_holds_one_floor(t
                      "--out", str(tmp_path / "bad")]) == 2
         assert f"--jump-floor {says}" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_baselines_result_is_read_whatever_the_jump_floor(tmp_path):
+    """The floor changes only how a graph's particles jump: a switching GPDM's or one GPDM's
+    result made without it is what a floor run would track, a graph's is not."""
+    from gpdmgraph.errors import InputError
+    from gpdmgraph.experiments.tracking import _cached, _filter_key, filter_settings
+
+    plain = filter_settings(30)
+    for method in ("switching", "gpdm", "graph"):
+        path = tmp_path / f"walking-{method}-s0.json"
+        path.write_text(json.dumps({"method": method, "particles": 30, "mean_error_mm": 31.0,
+                                    "filter": _filter_key(plain)}))
+        if method == "graph":
+            with pytest.raises(InputError, match="jumped with"):
+                _cached(path, plain, jump_floor=0.1)
+        else:
+            assert _cached(path, plain, jump_floor=0.1)["mean_error_mm"] == 31.0

@@ -124,14 +124,15 @@ def _model_key(jump_floor: float) -> dict[str, Any]:
 
 
 def _cached(path: Path, settings: FilterSettings, jump_floor: float = 0.0) -> dict[str, Any]:
-    """A finished result, if it was tracked with ``settings`` and the graph's ``jump_floor``."""
+    """A finished result, if it was tracked with ``settings`` and, a graph's, with
+    ``jump_floor`` (the baselines do not jump by it, so theirs are read whatever it is)."""
     result = json.loads(path.read_text())
     made = recorded_filter(result)
     if made != _filter_key(settings):
         raise InputError(f"{path}: this result was tracked with {made}, not with "
                          f"{_filter_key(settings)}; give the experiment another --out")
     model = result.get("model", _model_key(0.0))
-    if model != _model_key(jump_floor):
+    if result.get("method", "graph") == "graph" and model != _model_key(jump_floor):
         raise InputError(f"{path}: this result's graph jumped with {model}, not with "
                          f"{_model_key(jump_floor)}; give the experiment another --out")
     return result
@@ -191,7 +192,7 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
         per_frame = np.asarray(errors["per_frame_mm"])
         result = {"protocol": cell.protocol, "method": method, "seed": cell.seed,
                   "particles": particles, "filter": _filter_key(settings),
-                  "model": _model_key(jump_floor),
+                  "model": _model_key(jump_floor if method == "graph" else 0.0),
                   "frames": run.n_frames,
                   "spaces": run.header["spaces"],
                   **{key: errors[key] for key in ("mean_error_mm", "root_error_mm",
