@@ -38,7 +38,8 @@ ROUTERS = (pages.router, runs.router, catalog.router, jobs.router, annotations.r
 def create_app(state: AppState) -> FastAPI:
     """The FastAPI application over ``state``."""
     app = FastAPI(title="gpdmgraph", version="1",
-                  description="Scrub, inspect, step through, compare and annotate tracking runs.")
+                  description="Scrub, inspect, step through, compare and annotate tracking runs.",
+                  docs_url=None, redoc_url=None)  # app.routers.pages serves /docs offline
     app.state.gpdmgraph = state
 
     @app.exception_handler(PathOutsideError)

@@ -151,6 +151,54 @@ def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
         page.unroute("**/*")
 
 
+def test_swagger_ui_renders_every_operation_offline(page, server) -> None:
+    # FastAPI's /docs loaded Swagger UI's script and style from cdn.jsdelivr.net (and its icon
+    # from fastapi.tiangolo.com): blank without the internet. Now the app serves them; here
+    # nothing but the app's own address is reachable, and nothing else is even asked for.
+    import httpx2 as httpx
+
+    host = server.url.rstrip("/")
+    asked: list[str] = []
+
+    def only_local(route) -> None:
+        asked.append(route.request.url)
+        if route.request.url.startswith(host):
+            route.continue_()
+        else:
+            route.abort()
+
+    page.route("**/*", only_local)
+    try:
+        page.goto(host + "/api-docs")
+        page.get_by_role("link", name="Swagger UI").click()
+        page.wait_for_url(host + "/docs")
+        page.locator(".opblock").first.wait_for(timeout=30_000)
+        spec = httpx.get(host + "/openapi.json").json()
+        operations = sorted(f"{m.upper()} {p}" for p, ms in spec["paths"].items() for m in ms)
+        shown = sorted(page.evaluate("""() => [...document.querySelectorAll('.opblock')].map(
+            (b) => b.querySelector('.opblock-summary-method').textContent + ' '
+                 + b.querySelector('.opblock-summary-path').dataset.path)"""))
+        assert shown == operations and len(shown) > 20
+        assert page.locator(".info .title").inner_text().startswith("gpdmgraph")
+        # a request tried from the page reaches the app (Try it out, Execute)
+        listing = page.locator(".opblock", has=page.locator(
+            ".opblock-summary-path[data-path='/api/runs']")).filter(
+            has=page.locator(".opblock-summary-method", has_text="GET")).first
+        listing.locator(".opblock-summary").click()
+        listing.get_by_role("button", name="Try it out").click()
+        listing.get_by_role("button", name="Execute").click()
+        status = listing.locator(".live-responses-table tbody .response-col_status").first
+        status.wait_for(timeout=10_000)
+        assert status.inner_text().strip() == "200"
+        assert f"{host}/api/runs" in asked
+        assert all(url.startswith(host) for url in asked), [u for u in asked
+                                                            if not u.startswith(host)]
+        page.goto(host + "/redoc")  # ReDoc loads from CDNs too: it goes to /docs
+        page.wait_for_url(host + "/docs")
+    finally:
+        page.unroute("**/*")
+
+
 def test_a_bundled_short_name_says_which_take_it_is(page, server) -> None:
     # "walk", "slow_walk", "kata", "jog" and "bvh" were listed as motions of their own: a
     # model could learn 07_01 twice, as "07_01" and as "walk"

@@ -6,7 +6,8 @@ from pathlib import Path
 from urllib.parse import urlsplit, urlunsplit
 
 from fastapi import APIRouter, Request
-from fastapi.responses import FileResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
 
 from app.routers.deps import State
 
@@ -61,6 +62,28 @@ def favicon() -> FileResponse:
 
 @router.get("/api-docs", include_in_schema=False)
 def api_page() -> FileResponse:
-    """The endpoints, read from /openapi.json by the page itself (works offline, unlike
-    FastAPI's /docs, whose Swagger UI loads its scripts from a CDN)."""
+    """The endpoints, read from /openapi.json by the page itself (works offline)."""
     return FileResponse(STATIC_DIR / "api.html")
+
+
+SWAGGER_UI = "/static/vendor/swagger-ui"
+"""Swagger UI's script and style, vendored (static/vendor/swagger-ui/README.md: version,
+source, licence): FastAPI's own /docs loads them from a CDN and was blank offline."""
+
+
+@router.get("/docs", include_in_schema=False)
+def swagger_ui() -> HTMLResponse:
+    """Swagger UI over /openapi.json, to try requests, from this app's files only (no CDN, no
+    online validator badge, the app's icon)."""
+    return get_swagger_ui_html(openapi_url="/openapi.json", title="gpdmgraph — Swagger UI",
+                               swagger_js_url=f"{SWAGGER_UI}/swagger-ui-bundle.js",
+                               swagger_css_url=f"{SWAGGER_UI}/swagger-ui.css",
+                               swagger_favicon_url="/static/favicon.svg",
+                               swagger_ui_parameters={"validatorUrl": None})
+
+
+@router.get("/redoc", include_in_schema=False)
+def redoc() -> RedirectResponse:
+    """FastAPI's ReDoc page loads ReDoc and its fonts from CDNs (blank offline): /docs, which
+    does not, says the same."""
+    return RedirectResponse("/docs")
