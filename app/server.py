@@ -9,11 +9,14 @@ when it connects and dropped when it leaves.
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import io
 import logging
 import socket
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -103,6 +106,22 @@ def check_address(host: str, ports: tuple[int, ...]) -> None:
                     from None
 
 
+@contextlib.contextmanager
+def viser_quiet() -> Iterator[None]:
+    """What viser prints on stdout goes to the log instead. viser (1.1.1) prints a box with its
+    HTTP and websocket addresses when it starts and "(viser) Server stopped" when it stops,
+    whatever ``verbose`` says: a new user saw two addresses before the app's own line (which
+    names both), and ``gpdmgraph demo --json`` printed them after its JSON object, where
+    stdout is for results. (Process-wide while it lasts: start and stop only.)"""
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(said):
+            yield
+    finally:
+        if said.getvalue().strip():
+            log.info("viser: %s", " ".join(said.getvalue().split()))
+
+
 @dataclass
 class AppServer:
     """The running app: call :meth:`start`, then open :attr:`url`; :meth:`stop` ends both."""
@@ -149,10 +168,12 @@ class AppServer:
         wanted = self.viser_port or self.port + 1
         check_address(self.host, (self.port, wanted))
         policy = SitePolicy(bound_host=self.host, ports=(self.port, wanted))
-        self.viser = viser.ViserServer(host=self.host, port=wanted, verbose=False)
+        with viser_quiet():
+            self.viser = viser.ViserServer(host=self.host, port=wanted, verbose=False)
         self.viser_port = self.viser.get_port()
         if self.viser_port != wanted:
-            self.viser.stop()
+            with viser_quiet():
+                self.viser.stop()
             raise InputError(f"--port: port {wanted} of the 3D scene was taken while starting")
         self.viser.scene.set_up_direction("+y")
         self.viser._websock_server.on_client_connect(self._screen)  # see _screen
@@ -254,5 +275,6 @@ class AppServer:
         if self._thread is not None:
             self._thread.join(10)
         if self.viser is not None:
-            self.viser.stop()
+            with viser_quiet():
+                self.viser.stop()
         self.jobs.shutdown()
