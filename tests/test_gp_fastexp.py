@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+
 import numpy as np
 import pytest
 
@@ -24,20 +27,32 @@ def test_table_is_glibcs():
     assert np.all(_ulps(scale, np.exp2(k / 128.0)) <= 1)
 
 
+def _c_library_exp(x: np.ndarray) -> np.ndarray:
+    """The C library's exp, element by element (what the table kernel repeats)."""
+    libm = ctypes.CDLL(ctypes.util.find_library("m"))
+    libm.exp.restype, libm.exp.argtypes = ctypes.c_double, [ctypes.c_double]
+    return np.array([libm.exp(float(v)) for v in x.ravel()]).reshape(x.shape)
+
+
 @pytest.mark.parametrize("low, high", [(-12.0, 0.5), (-700.0, 0.0), (-760.0, 720.0)])
-def test_table_exp_within_an_ulp_of_numpy(low, high):
-    """Anywhere: the table kernel is glibc's algorithm, so within 1 ulp of any exp; where the
-    import check passed, equal to numpy's to the bit on fresh draws too."""
+def test_table_exp_is_the_c_librarys_and_within_an_ulp_of_numpy(low, high):
+    """Anywhere: the table kernel is glibc's algorithm, so within 1 ulp of the C library's exp
+    and of numpy's, and the C library's own on the inputs it hands over (tiny results, inf);
+    where the import check passed, equal to numpy's to the bit on fresh draws too. numpy's own
+    AVX-512 exp (the Zen 5 of 2026-12-24) rounds the tiny results otherwise: there EXACT is
+    False and the kernels call np.exp."""
     x = np.random.default_rng(7).uniform(low, high, 20_000)
     x[::97] = 0.0
     with np.errstate(over="ignore", under="ignore"):
-        expected = np.exp(x)
+        numpys = np.exp(x)
+    c_library = _c_library_exp(x)
     got = fastexp.table_exp_inplace(x.copy())
-    finite = np.isfinite(expected) & (expected > 1e-300)
-    assert np.all(_ulps(got[finite], expected[finite]) <= 1)
-    assert np.array_equal(got[~finite], expected[~finite])
+    finite = np.isfinite(c_library) & (c_library > 1e-300)
+    assert np.all(_ulps(got[finite], c_library[finite]) <= 1)
+    assert np.all(_ulps(got[finite], numpys[finite]) <= 1)
+    assert np.array_equal(got[~finite], c_library[~finite])
     if fastexp.EXACT:
-        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+        assert np.array_equal(got.view(np.int64), numpys.view(np.int64))
 
 
 def test_special_inputs():

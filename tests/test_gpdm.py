@@ -111,7 +111,9 @@ def test_predictions_are_vectorised_and_consistent(lds_fit):
     for i in range(3):
         m1, v1 = model.predict_next(Z[i])
         np.testing.assert_allclose(m1[0], mean[i], atol=1e-12)
-        np.testing.assert_allclose(v1[0], var[i], rtol=0, atol=1e-9)
+        # var = k** - k*' K^-1 k* with k** about 1: one row and a batch go through other BLAS
+        # kernels, whose roundings differ by about 1e-9 of that 1 (AVX-512 OpenBLAS: 1.3e-9)
+        np.testing.assert_allclose(v1[0], var[i], rtol=0, atol=1e-8)
     seq = model.mean_prediction(model.Z_[0], 5)
     np.testing.assert_allclose(seq[1], model.predict_next(seq[0])[0][0], atol=1e-12)
     pose, pvar = model.predict_pose(Z)
