@@ -132,6 +132,22 @@ def _settled(page, before: np.ndarray | None = None, timeout_s: float = 30.0) ->
     raise AssertionError("the 3D canvas did not settle")
 
 
+def _with_and_without_labels(page, scene, attempts: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """The settled canvas with the labels and without them, taken until the picture with them
+    comes back the same after they are shown again: a view change can still move the camera
+    after two equal pictures (on a loaded machine), and a moved camera is not a label."""
+    for _ in range(attempts):
+        shown = _settled(page)
+        for label in scene._labels:
+            label.visible = False
+        hidden = _settled(page, before=shown)
+        scene._show_labels()
+        again = _settled(page, before=hidden)
+        if np.array_equal(again, shown):
+            return shown, hidden
+    raise AssertionError(f"the canvas did not come back the same in {attempts} tries")
+
+
 def _label_blobs(with_labels: np.ndarray, without: np.ndarray) -> list[tuple[int, int, int, int]]:
     """Bounding boxes (x, y, w, h) of the regions the labels changed, letters of one label
     joined (a horizontal closing of 3 px), labels apart kept apart."""
@@ -166,11 +182,7 @@ def test_the_demos_island_labels_are_apart_on_screen(demo_data) -> None:
             k = len(scene.layout.trajectories)
             for view in ("body", "latent"):
                 scene.set_view(view)
-                shown = _settled(page)
-                for label in scene._labels:
-                    label.visible = False
-                hidden = _settled(page, before=shown)
-                scene._show_labels()
+                shown, hidden = _with_and_without_labels(page, scene)
                 blobs = _label_blobs(shown, hidden)
                 assert len(blobs) == k, f"{view} view: {len(blobs)} label regions for {k} " \
                                         f"islands (labels overlapping merge): {blobs}"
