@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from app_fixtures import start_server
+from scene_pixels import arrived
 
 from app.geometry import Islands
 from app.layout import (
@@ -182,6 +183,7 @@ def test_the_demos_island_labels_are_apart_on_screen(demo_data) -> None:
             k = len(scene.layout.trajectories)
             for view in ("body", "latent"):
                 scene.set_view(view)
+                arrived(scene, view)  # the browser's camera is there (it moves smoothly)
                 shown, hidden = _with_and_without_labels(page, scene)
                 blobs = _label_blobs(shown, hidden)
                 assert len(blobs) == k, f"{view} view: {len(blobs)} label regions for {k} " \
