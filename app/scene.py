@@ -173,11 +173,16 @@ class SceneView:
         self.views = camera_views(self.islands, body, forward, self.camera)
         self._label_heights = {name: label_height(self._island_labels, view)
                                for name, view in self.views.items()}
-        self.set_view("body")
+        self.set_view("body", redraw=False)  # set_run shows frame 0 next
 
-    def set_view(self, name: str) -> CameraView | None:
+    def set_view(self, name: str, redraw: bool = True) -> CameraView | None:
         """Point this tab's 3D camera at one of :data:`VIEWS` (the whole server's initial
-        camera when the target is the server). Returns the view, None when not available."""
+        camera when the target is the server) and redraw the frame for it (``redraw``): what
+        the frame shows depends on the view (in the camera view the frustum's picture is
+        hidden, the video is the background and the tracked body an outline); without the
+        redraw the picture plane stood in front of the camera and hid the bodies, and back in
+        the body view the frustum stayed hidden, until the frame next changed. Returns the
+        view, None when not available."""
         view = self.views.get(name)
         if view is None:
             return None
@@ -185,6 +190,9 @@ class SceneView:
             self.view_name = name
             self._show_video_background(self.frame)
             self._show_labels()
+            showing = self.run is not None and self.frame >= 0
+        if redraw and showing:
+            self.show_frame(self.frame)
         if not isinstance(self.target, viser.ClientHandle):
             self.target.initial_camera.position = view.position
             self.target.initial_camera.look_at = view.look_at
@@ -376,7 +384,6 @@ class SceneView:
             if "ground" in self._handles:
                 self._handles["ground"].visible = not on
         self.set_view("camera" if on else "body")
-        self.show_frame(self.frame)
 
     def _overlay(self, t: int) -> np.ndarray:
         """The video frame with the bodies drawn over it: the truth filled, the tracked body
