@@ -1,12 +1,15 @@
 """Could the filter find its own start in a capture without truth? A prototype, measured.
 
-Run: ``python benchmarks/locate_start.py RESULTS CELL [CELL ...]`` (cells of a
-``gpdmgraph experiment tracking`` folder, e.g. ``walking-s0 jogging-s1``). For each cell it
-searches the first frame for the training pose, floor position and heading that the filter's
-likelihood likes best (the lowest silhouette pixels' ray meets the floor near the feet; a
-coarse search of up to 120 training poses x 24 headings x 5 x 5 offsets of 150 mm around that
+Run: ``python benchmarks/locate_start.py RESULTS CELL [CELL ...] [--starts K] [--early F]``
+(cells of a ``gpdmgraph experiment tracking`` folder, e.g. ``walking-s0 jogging-s1``). For each
+cell it searches the first frame for the training pose, floor position and heading that the
+filter's likelihood likes best (the lowest silhouette pixels' ray meets the floor near the feet;
+a coarse search of up to 120 training poses x 24 headings x 5 x 5 offsets of 150 mm around that
 point, then three fine ones, each with the body fitted where the last one put it), then tracks
-the cell's render with the graph from that start and from the true one (filter seed 0).
+the cell's render with the graph from that start and from the true one (filter seed 0). With
+``--starts K`` it refines the K best coarse hypotheses that differ (10 training frames or 30
+degrees apart), tracks from each, and prints each one's "early fit": the mean log-likelihood of
+its estimate over the first F frames, which a tracker without truth could rank starts by.
 
 On the fresh machine of 2026-12-24 (Table 3's cells of that day):
 
@@ -24,8 +27,16 @@ rad; and the tracker keeps its start's errors: from the true pose with its root 
 or -20 mm in x (mostly along the camera's line of sight) the graph tracks walking-s0 at 28.5 and
 33.3 mm, by +20 mm in z at 26.5, by +50 mm in x at 46.2, turned by 0.05 rad at 26.2 (25.4 at the
 true root). So the app and ``gpdmgraph track`` ask for the start (``--init-pose``) rather
-than guess it; a start found this way would need the filter to carry several hypotheses through
-the first frames.
+than guess it.
+
+Several starts, ranked by their early fit (``--starts 4``, 20 frames; same cells): on walking-s1
+and walking-s2 the mirrored stride ranks below the right pose (early fit -10.05 against -9.39,
+-9.31 against -9.13), so the ranking would pick a run tracked at 81.7 and 77.1 mm instead of
+423.5 and 362.6; but even those starts are 61-73 mm off the truth's root (along the line of
+sight), and cost 50 mm over the run against the true start (26.4, 26.8; its early fit -8.84,
+-8.75 beats every found start). On jogging-s0 the best early fit (-9.51) is the worst run (153.5
+mm, against 107.2 for the first start and 54.1 from the truth). A start from one frame would need
+the depth pinned better than the likelihood pins it.
 """
 
 from __future__ import annotations
@@ -88,31 +99,42 @@ def floor_point(foreground: np.ndarray, camera: Camera) -> np.ndarray:
 
 
 def locate_start(spec: FeatureSpec, poses: np.ndarray, observation: Observation,
-                 camera: Camera, settings: LikelihoodSettings = LikelihoodSettings()
-                 ) -> tuple[np.ndarray, RootStart]:
-    """The pose among ``poses`` (N, D), e.g. the model's training poses, and the floor position
-    and heading that best explain the first frame. Coarse: up to 120 of the poses x 24 headings
-    x 5 x 5 offsets of 150 mm around the feet's floor point; then three times every pose x 5
-    headings x 5 x 5 offsets around the last best (10, 5, 2.5 degrees apart; 50, 25, 12.5 mm),
-    with the body fitted there."""
+                 camera: Camera, settings: LikelihoodSettings = LikelihoodSettings(),
+                 starts: int = 1) -> list[tuple[np.ndarray, RootStart]]:
+    """The poses among ``poses`` (N, D), e.g. the model's training poses, with the floor
+    position and heading, that best explain the first frame, best first (``starts`` of them,
+    from coarse hypotheses at least 10 training frames or 30 degrees apart). Coarse: up to 120
+    of the poses x 24 headings x 5 x 5 offsets of 150 mm around the feet's floor point; then
+    three times every pose x 5 headings x 5 x 5 offsets around the last best (10, 5, 2.5
+    degrees apart; 50, 25, 12.5 mm), with the body fitted there."""
     poses = np.asarray(poses, dtype=float).reshape(len(poses), -1)
     centre = floor_point(observation.foreground, camera)
-    body = BodyModel.from_markers(spec.markers(poses[:1], centre[None], np.zeros(1))[0])
+    raw = BodyModel.from_markers(spec.markers(poses[:1], centre[None], np.zeros(1))[0])
     step = max(1, int(np.ceil(len(poses) / COARSE_POSES)))
     headings = np.arange(COARSE_HEADINGS) * (2.0 * np.pi / COARSE_HEADINGS)
-    pick, ground, heading = _best(spec, poses, np.arange(0, len(poses), step),
-                                  _grid(centre, COARSE_MM), headings, observation, camera, body,
+    coarse = _ranked(spec, poses, np.arange(0, len(poses), step), _grid(centre, COARSE_MM),
+                     headings, observation, camera, raw, settings)
+    kept: list[tuple[int, np.ndarray, float, float]] = []
+    for pick, ground, heading, score in coarse:
+        if all(abs(pick - k[0]) >= 10 or abs(np.angle(np.exp(1j * (heading - k[2]))))
+               >= np.deg2rad(30.0) for k in kept):
+            kept.append((pick, ground, heading, score))
+        if len(kept) == starts:
+            break
+    found = []
+    for pick, ground, heading, _ in kept:
+        for shrink in 0.5 ** np.arange(FINE_ROUNDS):
+            marks = spec.markers(poses[pick][None], ground[None], np.array([heading]))[0]
+            body = calibrate_body(BodyModel.from_markers(marks), marks, observation, camera,
                                   settings)
-    for shrink in 0.5 ** np.arange(FINE_ROUNDS):
-        marks = spec.markers(poses[pick][None], ground[None], np.array([heading]))[0]
-        body = calibrate_body(BodyModel.from_markers(marks), marks, observation, camera,
-                              settings)
-        pick, ground, heading = _best(spec, poses, np.arange(len(poses)),
-                                      _grid(ground, shrink * FINE_MM),
-                                      heading + shrink * FINE_HEADINGS_RAD, observation, camera,
-                                      body, settings)
-    return poses[pick], RootStart(x=float(ground[0]), z=float(ground[1]),
-                                  heading=float(np.angle(np.exp(1j * heading))))
+            pick, ground, heading, score = _ranked(
+                spec, poses, np.arange(len(poses)), _grid(ground, shrink * FINE_MM),
+                heading + shrink * FINE_HEADINGS_RAD, observation, camera, body, settings,
+                top=1)[0]
+        found.append((score, poses[pick], RootStart(x=float(ground[0]), z=float(ground[1]),
+                                                   heading=float(np.angle(np.exp(1j * heading))))))
+    found.sort(key=lambda f: -f[0])
+    return [(pose, root) for _, pose, root in found]
 
 
 def _grid(around: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -121,62 +143,82 @@ def _grid(around: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return around + np.stack([dx.ravel(), dz.ravel()], axis=1)
 
 
-def _best(spec: FeatureSpec, poses: np.ndarray, which: np.ndarray, grounds: np.ndarray,
-          headings: np.ndarray, observation: Observation, camera: Camera, body: BodyModel,
-          settings: LikelihoodSettings) -> tuple[int, np.ndarray, float]:
-    """The (pose index, ground, heading) of the most likely of ``which`` x ``grounds`` x
-    ``headings``, scored in chunks."""
+def _ranked(spec: FeatureSpec, poses: np.ndarray, which: np.ndarray, grounds: np.ndarray,
+            headings: np.ndarray, observation: Observation, camera: Camera, body: BodyModel,
+            settings: LikelihoodSettings, top: int = 2000
+            ) -> list[tuple[int, np.ndarray, float, float]]:
+    """The ``top`` most likely (pose index, ground, heading, log-likelihood) of ``which`` x
+    ``grounds`` x ``headings``, best first, scored in chunks."""
     n_g, n_h = len(grounds), len(headings)
     total = len(which) * n_g * n_h
-    best_ll, best_i = -np.inf, 0
+    scores = np.empty(total)
     for start in range(0, total, CHUNK):
         i = np.arange(start, min(start + CHUNK, total))
         pose_i, rest = np.divmod(i, n_g * n_h)
         ground_i, heading_i = np.divmod(rest, n_h)
         markers = spec.markers(poses[which[pose_i]], grounds[ground_i], headings[heading_i])
-        ll = log_likelihood(markers, observation, camera, body, settings)
-        j = int(np.argmax(ll))
-        if ll[j] > best_ll:
-            best_ll, best_i = float(ll[j]), int(i[j])
-    pose_i, rest = divmod(best_i, n_g * n_h)
-    ground_i, heading_i = divmod(rest, n_h)
-    return int(which[pose_i]), grounds[ground_i], float(headings[heading_i])
+        scores[i] = log_likelihood(markers, observation, camera, body, settings)
+    order = np.argsort(-scores, kind="stable")[:top]
+    pose_i, rest = np.divmod(order, n_g * n_h)
+    ground_i, heading_i = np.divmod(rest, n_h)
+    return [(int(which[p]), grounds[g], float(headings[h]), float(scores[o]))
+            for p, g, h, o in zip(pose_i, ground_i, heading_i, order, strict=True)]
 
+
+def early_fit(run, capture, spec: FeatureSpec, frames: int) -> float:
+    """Mean log-likelihood of a run's estimate over its first ``frames`` frames, for a body
+    fitted to its first estimate (what a tracker could compare starts by, without truth)."""
+    markers = np.asarray(run["estimate_markers"], dtype=float)
+    first = capture.observation(0)
+    body = calibrate_body(BodyModel.from_markers(markers[0]), markers[0], first, capture.camera)
+    return float(np.mean([log_likelihood(markers[t:t + 1], capture.observation(t),
+                                         capture.camera, body)[0] for t in range(frames)]))
 
 
 def main(argv: list[str]) -> None:
+    import argparse
+
     from gpdmgraph.graph.io import load_model
     from gpdmgraph.track.filter import fit_root, true_poses
     from gpdmgraph.track.session import InitialPose, track_bundle
     from gpdmgraph.track.settings import FilterSettings
     from gpdmgraph.vision.bundle import CaptureBundle
 
-    if len(argv) < 2:
-        raise SystemExit(__doc__)
-    cells = f"{argv[0]}/cells"
-    for cell in argv[1:]:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", help="a gpdmgraph experiment tracking folder")
+    parser.add_argument("cells", nargs="+", help="cells, e.g. walking-s0")
+    parser.add_argument("--starts", type=int, default=1,
+                        help="hypotheses tracked per cell (best first; default 1)")
+    parser.add_argument("--early", type=int, default=20,
+                        help="frames whose fit of the estimate ranks the starts (default 20)")
+    args = parser.parse_args(argv)
+    for cell in args.cells:
         protocol, seed = cell.rsplit("-s", 1)
-        bundle = f"{cells}/{cell}-bundle"
-        model_path = f"{cells}/{protocol}-graph-s{seed}.gpdmgraph.npz"
+        bundle = f"{args.results}/cells/{cell}-bundle"
+        model_path = f"{args.results}/cells/{protocol}-graph-s{seed}.gpdmgraph.npz"
         model = load_model(model_path)
+        from_truth = track_bundle(bundle, model_path, "graph", FilterSettings(), 0)
         with CaptureBundle.open(bundle) as capture:
-            observation = capture.observation(0)
             pose = true_poses(capture.truth, model.spec)[0]
             truth = fit_root(model.spec.markers(pose[None], np.zeros((1, 2)), np.zeros(1))[0],
                              capture.truth.markers[0])
             start = time.perf_counter()
-            found, root = locate_start(model.spec, model.training_poses(), observation,
-                                       capture.camera)
+            found = locate_start(model.spec, model.training_poses(), capture.observation(0),
+                                 capture.camera, starts=args.starts)
             seconds = time.perf_counter() - start
-        from_truth = track_bundle(bundle, model_path, "graph", FilterSettings(), 0)
-        from_found = track_bundle(bundle, model_path, "graph", FilterSettings(), 0, None,
-                                  InitialPose(found, root))
-        print(f"{cell}: located in {seconds:.1f} s, ground off "
-              f"{np.hypot(root.x - truth.x, root.z - truth.z):.0f} mm, heading off "
-              f"{np.angle(np.exp(1j * (root.heading - truth.heading))):+.2f} rad, pose Eq. 8 "
-              f"{pose_distance(model.spec, found[None], pose[None])[0, 0]:.3f}; tracked "
-              f"{from_found['error_mm'].mean():.1f} mm against "
-              f"{from_truth['error_mm'].mean():.1f} from the true start", flush=True)
+            print(f"{cell}: {len(found)} starts located in {seconds:.1f} s; from the true "
+                  f"start {from_truth['error_mm'].mean():.1f} mm (early fit "
+                  f"{early_fit(from_truth, capture, model.spec, args.early):.2f})", flush=True)
+            for rank, (pose_found, root) in enumerate(found):
+                run = track_bundle(bundle, model_path, "graph", FilterSettings(), 0, None,
+                                   InitialPose(pose_found, root))
+                off = np.hypot(root.x - truth.x, root.z - truth.z)
+                turn = np.angle(np.exp(1j * (root.heading - truth.heading)))
+                print(f"  start {rank}: ground off {off:.0f} mm, heading off {turn:+.2f} rad, "
+                      f"pose Eq. 8 "
+                      f"{pose_distance(model.spec, pose_found[None], pose[None])[0, 0]:.3f}; "
+                      f"early fit {early_fit(run, capture, model.spec, args.early):.2f}, tracked "
+                      f"{run['error_mm'].mean():.1f} mm", flush=True)
 
 
 if __name__ == "__main__":
