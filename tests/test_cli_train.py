@@ -125,5 +125,6 @@ def test_experiment_reconstruction_writes_table_and_pictures(monkeypatch, capsys
                       100 * rows["graph"]["mean_error"] / rows["gpdm"]["mean_error"])
     table = (tmp_path / "reconstruction.md").read_text()
     assert "| walking | 140 | graph |" in table
+    assert f"numpy {np.__version__}" in table and "Made on " in table
     for name in ("reconstruction_errors.png", "reconstruction_candidates.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

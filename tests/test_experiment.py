@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gpdmgraph.experiments.tracking import Cell, collect, run_cells, table
@@ -41,6 +42,8 @@ def test_cell_runs_on_a_dask_cluster_and_resumes(cluster, tmp_path):
     assert rows and rows[0]["root_error_mm"] == pytest.approx(result["root_error_mm"])
     split = f"{result['root_error_mm']:.1f} / {result['pose_error_mm']:.1f}"
     assert f"| walking | {split} | — | — |" in markdown
+    assert result["environment"]["packages"]["numpy"] == np.__version__
+    assert "Made on " in markdown and "(1 run)" in markdown
 
 
 def test_a_results_folder_holds_one_filters_runs(tmp_path, capsys):

@@ -17,6 +17,7 @@ import numpy as np
 
 from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
+from gpdmgraph.experiments.environment import describe, environment
 from gpdmgraph.graph import GPDMGraph, SingleGPDM, learn_graph, learn_single
 from gpdmgraph.graph.segment import PAPER_THRESHOLD, SegmentSettings
 from gpdmgraph.motion.distance import pose_distance
@@ -139,8 +140,8 @@ def plot_distances(results: list[ProtocolResult], path: Path) -> Path:
 
 
 
-def markdown(rows: list[dict], figures: list[Path]) -> str:
-    """The table and the pictures as a Markdown page."""
+def markdown(rows: list[dict], figures: list[Path], made_on: str = "") -> str:
+    """The table and the pictures as a Markdown page (``made_on``: where it was made)."""
     lines = [
         "# Reconstruction: one GPDM vs the GPDM graph (paper Fig. 3 and Fig. 4)",
         "",
@@ -169,6 +170,8 @@ def markdown(rows: list[dict], figures: list[Path]) -> str:
               f"consecutive candidates (60 Hz): {gaps}; a walking gait cycle is about 65 "
               "frames, so walking has one candidate per half cycle, at the extreme stride "
               "poses (the blue/red crossings of the distance matrix).", ""]
+    if made_on:
+        lines += [made_on, ""]
     lines += [f"![{p.stem}]({p.name})" for p in figures]
     return "\n".join(lines) + "\n"
 
@@ -182,7 +185,7 @@ def run_experiment(out: str | Path, protocols: tuple[str, ...] = PROTOCOLS) -> d
     figures = [plot_errors(results, out / "reconstruction_errors.png"),
                plot_distances(results, out / "reconstruction_candidates.png")]
     table = out / "reconstruction.md"
-    write_text(table, markdown(rows, figures))
+    write_text(table, markdown(rows, figures, describe(environment())))
     return {"rows": rows, "table": str(table), "figures": [str(p) for p in figures]}
 
 

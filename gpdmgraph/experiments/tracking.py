@@ -28,6 +28,7 @@ from gpdmgraph import datasets
 from gpdmgraph.atomic import save_figure, write_text
 from gpdmgraph.errors import InputError
 from gpdmgraph.experiments import statistics
+from gpdmgraph.experiments.environment import describe, environment
 from gpdmgraph.track.capture import render_motion
 from gpdmgraph.track.evaluate import evaluate_run
 from gpdmgraph.track.run import TrackingRun
@@ -202,7 +203,8 @@ def run_cell(cell: Cell, out_dir: str | Path, particles: int = 1000,
                   "jumps": int(run["jumps"].sum()),
                   "train_seconds": round(train_seconds, 2),
                   "track_seconds": round(run.seconds, 2), "fps": round(run.fps, 2),
-                  "run": str(out / f"{cell.result_name(method)}.run.npz")}
+                  "run": str(out / f"{cell.result_name(method)}.run.npz"),
+                  "environment": environment()}
         _write_json(path, result)
         results[method] = result
     return [results[m] for m in methods]
@@ -324,7 +326,20 @@ def table(results: Sequence[dict[str, Any]]) -> tuple[list[dict[str, Any]], str]
                   "| motion | GPDM | switching GPDM | GPDM graph |", "|---|---|---|---|"]
         lines += _markdown_rows(split, PROTOCOLS, lambda r: f"{r['root_error_mm']:.1f} / "
                                                             f"{r['pose_error_mm']:.1f}")
+    lines += ["", *_environment_lines(results)]
     return rows, "\n".join(lines) + "\n"
+
+
+def _environment_lines(results: Sequence[dict[str, Any]]) -> list[str]:
+    """Where the runs were made (the models' fits depend on the machine's floating point): one
+    line per machine and package set, with its count of runs."""
+    made: dict[str, int] = {}
+    for r in results:
+        key = describe(r["environment"]) if "environment" in r else (
+            "Made before runs recorded their machine and packages.")
+        made[key] = made.get(key, 0) + 1
+    return [f"{key} ({count} run{'' if count == 1 else 's'})"
+            for key, count in sorted(made.items())]
 
 
 _COLUMNS = ("gpdm", "switching", "graph")
