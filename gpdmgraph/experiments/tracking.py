@@ -144,7 +144,7 @@ def _load_model(path: Path, jump_floor: float):
     from gpdmgraph.graph.io import load_model
 
     model = load_model(path)
-    saved = getattr(model.settings, "jump_floor", 0.0)
+    saved = model.settings.jump_floor
     if model.method == "graph" and saved != jump_floor:
         raise InputError(f"{path}: this graph was trained with jump floor {saved:g}, not "
                          f"{jump_floor:g}; give the experiment another --out")
