@@ -213,6 +213,11 @@ class JobManager:
     def _taken(self, path: Path) -> bool:
         return path.exists() or Path(path) in self._reserved()
 
+    def will_write(self, path: Path) -> bool:
+        """Whether a queued or running job will write ``path`` (an upload of that name is
+        refused then: the job would replace it, or fail on it)."""
+        return Path(path) in self._reserved()
+
     def _refuse_taken(self, outputs: dict[str, Path], skip: Job | None = None) -> None:
         reserved = self._reserved(skip)
         for name, path in outputs.items():

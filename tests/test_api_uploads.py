@@ -134,6 +134,11 @@ def test_the_upload_answers_before_the_conversion_which_reports_and_can_be_cance
     clash = _upload(http, source.name, source.read_bytes(), "long")
     assert clash.status_code == 409, clash.text
     assert "will be written by a queued job" in clash.json()["detail"]
+    # and so is an .mp4 of that name, even with overwrite (the job would replace it, or fail)
+    for overwrite in ("false", "true"):
+        mp4 = _upload(http, "long.mp4", b"an mp4", "long", overwrite=overwrite)
+        assert mp4.status_code == 409, mp4.text
+        assert "will be written by a queued job" in mp4.json()["detail"]
     done = _wait(http, mine)
     assert done["state"] == "done", done
     job_s = done["finished"] - done["created"]

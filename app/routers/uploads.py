@@ -89,6 +89,10 @@ async def upload(state: State, request: Request, file: UploadFile,
                                 "name, or set overwrite=true to replace it")
     if target.is_dir():
         raise HTTPException(409, f"{name} is a folder in {dest[:80]!r}, not a file")
+    if state.jobs.will_write(target):  # even with overwrite: the job would replace it
+        raise HTTPException(409, f"{name} in {dest[:80]!r} will be written by a queued job (an "
+                                 "upload's conversion); upload it under another name, or "
+                                 "cancel that job")
     if target.exists() and not overwrite:
         raise exists
     folder.mkdir(parents=True, exist_ok=True)
