@@ -5,6 +5,7 @@ end (``Number("abc")`` is NaN, which JSON sends as null)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -143,12 +144,24 @@ def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
         operations = [f"{m.upper()} {p}" for p, ms in spec["paths"].items() for m in ms]
         shown = page.locator("details summary code").all_inner_texts()
         assert sorted(shown) == sorted(operations) and len(shown) > 20
-        jobs = page.locator("details", has=page.get_by_text("POST /api/jobs", exact=True))
+        jobs = page.locator("details", has=page.locator("summary code", has_text=re.compile(
+            r"^POST /api/jobs$")))
         jobs.locator("summary").click()
         assert "kind *" in jobs.inner_text() and "409" in jobs.inner_text()
         assert all(url.startswith(host) for url in asked), asked
     finally:
         page.unroute("**/*")
+
+
+def test_the_api_page_shows_the_docstrings_code_as_code(page, server) -> None:
+    # the descriptions' ``overwrite`` and ``/api/jobs/{id}`` showed with their backticks
+    page.goto(server.url.rstrip("/") + "/api-docs")
+    page.locator("details").first.wait_for(timeout=10_000)
+    assert "`" not in page.locator("#endpoints").text_content()
+    uploads = page.locator("details", has=page.locator("summary code", has_text=re.compile(
+        r"^POST /api/uploads$")))
+    codes = uploads.locator("p code").all_text_contents()
+    assert "overwrite" in codes and "/api/jobs/{id}" in codes
 
 
 def test_swagger_ui_renders_every_operation_offline(page, server) -> None:
