@@ -74,3 +74,36 @@ def test_the_server_in_process_prints_nothing_on_stdout(data: Path, capfd) -> No
     out, _ = capfd.readouterr()
     assert out == "", out
     assert time.monotonic() - started < 60
+
+
+def test_demo_json_prints_one_json_object_on_stdout(tmp_path: Path) -> None:
+    """``gpdmgraph demo --json`` (learn, track, then serve): stdout is the result object alone,
+    the addresses to open go to stderr; the app's line followed the object on stdout."""
+    import json
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "COLUMNS": "100"}
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "gpdmgraph.cli", "demo", "--json", "--data",
+         str(tmp_path / "data"), "--port", str(port)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and process.poll() is None:
+            try:
+                if httpx.get(f"http://127.0.0.1:{port}/api/runs", timeout=5).status_code == 200:
+                    break
+            except httpx.TransportError:
+                time.sleep(1.0)
+        assert process.poll() is None, process.stderr.read()
+    finally:
+        process.send_signal(signal.SIGINT)
+        try:
+            out, err = process.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            out, err = process.communicate()
+    result = json.loads(out)  # the whole of stdout is one object
+    assert result["run"].endswith("walking-graph.run.npz") and result["mean_error_mm"] > 0
+    assert f"gpdmgraph app: open http://127.0.0.1:{port}/" in err
+    assert "Traceback" not in err, err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from gpdmgraph import datasets
@@ -69,6 +70,6 @@ def run(args: argparse.Namespace) -> dict | None:
     emit(summary, as_json=args.json)
     from gpdmgraph.cli import serve
 
-    serve.run(argparse.Namespace(runs=[str(result.run)], data=args.data, host=args.host,
-                                 port=args.port))
+    serve.serve([str(result.run)], args.data, args.host, args.port,
+                sys.stderr if args.json else sys.stdout)
     return None

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TextIO
 
 from gpdmgraph.errors import InputError
 
@@ -31,26 +32,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
+    """``gpdmgraph serve``: the app's addresses on stdout, the rest on stderr."""
+    serve(args.runs, args.data, args.host, args.port, sys.stdout)
+
+
+def serve(run_paths: list[str], data_dir: str, host: str, port: int, say: TextIO) -> None:
+    """Serve the runs of a data folder until Ctrl-C; the line with the addresses to open goes
+    to ``say`` (stderr after ``gpdmgraph demo --json``, whose stdout is one JSON object)."""
     from app.pipeline import make_demo
     from app.server import AppServer
     from gpdmgraph.cli.common import load_run_file
     from gpdmgraph.cli.output import stage_progress
 
-    data = Path(args.data)
+    data = Path(data_dir)
     check_data_folder(data)
-    runs = [load_run_file(p)[0] for p in args.runs]  # a run that cannot be read starts nothing
-    check_serve_address(args.host, args.port)
+    runs = [load_run_file(p)[0] for p in run_paths]  # a run that cannot be read starts nothing
+    check_serve_address(host, port)
     if not runs and not any(data.rglob("*.run.npz")):
         report, close = stage_progress("making the demo")
         try:
             make_demo(data.resolve(), report)
         finally:
             close()
-    server = AppServer(data, runs, host=args.host, port=args.port).start()
-    print(f"gpdmgraph app: open {server.url}  (3D scene: {server.scene_url})", flush=True)
-    if args.host in ("0.0.0.0", "::"):  # no browser opens 0.0.0.0 from another machine
+    server = AppServer(data, runs, host=host, port=port).start()
+    print(f"gpdmgraph app: open {server.url}  (3D scene: {server.scene_url})", file=say,
+          flush=True)
+    if host in ("0.0.0.0", "::"):  # no browser opens 0.0.0.0 from another machine
         print(f"bound to every interface: open it at this machine's address on port "
-              f"{args.port} (here: http://127.0.0.1:{args.port}/)", file=sys.stderr, flush=True)
+              f"{port} (here: http://127.0.0.1:{port}/)", file=sys.stderr, flush=True)
     print("press Ctrl-C to stop", file=sys.stderr, flush=True)
     try:
         server.wait()
