@@ -5,6 +5,7 @@ end (``Number("abc")`` is NaN, which JSON sends as null)."""
 
 from __future__ import annotations
 
+import contextlib
 import re
 from pathlib import Path
 
@@ -117,12 +118,10 @@ def test_the_viewer_takes_only_the_runs_frames(page, server) -> None:
                            "'frame 11')", timeout=10_000)
 
 
-def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
-    # the header's "API" went to FastAPI's /docs, whose Swagger UI loads from a CDN: blank
-    # without the internet. Here nothing but the app's own address is reachable.
-    import httpx2 as httpx
-
-    host = server.url.rstrip("/")
+@contextlib.contextmanager
+def _only_local(page, host: str):
+    """Every request the page makes is listed, and only those to ``host`` go through: the page
+    as it works without the internet."""
     asked: list[str] = []
 
     def only_local(route) -> None:
@@ -134,6 +133,18 @@ def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
 
     page.route("**/*", only_local)
     try:
+        yield asked
+    finally:
+        page.unroute("**/*")
+
+
+def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
+    # the header's "API" went to FastAPI's /docs, whose Swagger UI loads from a CDN: blank
+    # without the internet. Here nothing but the app's own address is reachable.
+    import httpx2 as httpx
+
+    host = server.url.rstrip("/")
+    with _only_local(page, host) as asked:
         for path in ("/", "/jobs", "/annotations"):
             _open(page, server, path)
             assert page.get_by_role("link", name="API", exact=True).get_attribute(
@@ -149,8 +160,6 @@ def test_the_api_page_lists_every_endpoint_offline(page, server) -> None:
         jobs.locator("summary").click()
         assert "kind *" in jobs.inner_text() and "409" in jobs.inner_text()
         assert all(url.startswith(host) for url in asked), asked
-    finally:
-        page.unroute("**/*")
 
 
 def test_the_api_page_shows_the_docstrings_code_as_code(page, server) -> None:
@@ -171,17 +180,7 @@ def test_swagger_ui_renders_every_operation_offline(page, server) -> None:
     import httpx2 as httpx
 
     host = server.url.rstrip("/")
-    asked: list[str] = []
-
-    def only_local(route) -> None:
-        asked.append(route.request.url)
-        if route.request.url.startswith(host):
-            route.continue_()
-        else:
-            route.abort()
-
-    page.route("**/*", only_local)
-    try:
+    with _only_local(page, host) as asked:
         page.goto(host + "/api-docs")
         page.get_by_role("link", name="Swagger UI").click()
         page.wait_for_url(host + "/docs")
@@ -208,8 +207,6 @@ def test_swagger_ui_renders_every_operation_offline(page, server) -> None:
                                                             if not u.startswith(host)]
         page.goto(host + "/redoc")  # ReDoc loads from CDNs too: it goes to /docs
         page.wait_for_url(host + "/docs")
-    finally:
-        page.unroute("**/*")
 
 
 def test_a_bundled_short_name_says_which_take_it_is(page, server) -> None:
