@@ -3,9 +3,45 @@ camera has reached the view asked for and the picture has stopped changing."""
 
 from __future__ import annotations
 
+import contextlib
 import time
+from pathlib import Path
 
 import numpy as np
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+@contextlib.contextmanager
+def scene_page(data_dir: Path, query: str, width: int, height: int, shows: str):
+    """A real app server on ``data_dir`` and Chromium on its 3D scene at ``?query``, once the
+    page shows the text ``shows`` (e.g. the frame counter), with viser's notices hidden:
+    yields (server, page, the scene of the page's session)."""
+    from app_fixtures import start_server
+    from playwright.sync_api import sync_playwright
+
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: apt-get install chromium")
+    server = start_server(data_dir)
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.goto(f"{server.scene_url}?{query}")
+            page.get_by_text(shows).first.wait_for(timeout=90_000)
+            page.add_style_tag(content=".mantine-Notifications-root { display: none "
+                                       "!important; }")
+            deadline = time.monotonic() + 30
+            while not server.sessions and time.monotonic() < deadline:
+                time.sleep(0.05)
+            (session,) = server.sessions.values()
+            yield server, page, session.scene
+            browser.close()
+    finally:
+        server.stop()
 
 
 def canvas(page) -> np.ndarray:

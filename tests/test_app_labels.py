@@ -11,12 +11,10 @@ boxes, for 2 to 12 islands) and on the pixels Chromium draws for the demo."""
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-from app_fixtures import start_server
-from scene_pixels import arrived
+from scene_pixels import arrived, scene_page
 
 from app.geometry import Islands
 from app.layout import (
@@ -30,9 +28,6 @@ from app.layout import (
 )
 from gpdmgraph.vision.camera import Camera
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
 WIDTH, HEIGHT, FOV = 1400, 1000, np.radians(75.0)  # viser's default field of view
 
 
@@ -162,34 +157,15 @@ def _label_blobs(with_labels: np.ndarray, without: np.ndarray) -> list[tuple[int
 
 @pytest.mark.browser
 def test_the_demos_island_labels_are_apart_on_screen(demo_data) -> None:
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: apt-get install chromium")
-    from playwright.sync_api import sync_playwright
-
-    server = start_server(demo_data.data_dir)
-    try:
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
-            page.goto(server.scene_url + f"?run={demo_data.run_id}&view=body")
-            page.get_by_text("0 / 29").first.wait_for(timeout=90_000)
-            page.add_style_tag(content=".mantine-Notifications-root { display: none "
-                                       "!important; }")
-            deadline = time.monotonic() + 30
-            while not server.sessions and time.monotonic() < deadline:
-                time.sleep(0.05)
-            (session,) = server.sessions.values()
-            scene = session.scene
-            k = len(scene.layout.trajectories)
-            for view in ("body", "latent"):
-                scene.set_view(view)
-                arrived(scene, view)  # the browser's camera is there (it moves smoothly)
-                shown, hidden = _with_and_without_labels(page, scene)
-                blobs = _label_blobs(shown, hidden)
-                assert len(blobs) == k, f"{view} view: {len(blobs)} label regions for {k} " \
-                                        f"islands (labels overlapping merge): {blobs}"
-                heights = sorted(b[3] for b in blobs)
-                assert heights[0] >= 5, f"{view} view: a label is {heights[0]} px tall"
-            browser.close()
-    finally:
-        server.stop()
+    with scene_page(demo_data.data_dir, f"run={demo_data.run_id}&view=body", WIDTH, HEIGHT,
+                    shows="0 / 29") as (_, page, scene):
+        k = len(scene.layout.trajectories)
+        for view in ("body", "latent"):
+            scene.set_view(view)
+            arrived(scene, view)  # the browser's camera is there (it moves smoothly)
+            shown, hidden = _with_and_without_labels(page, scene)
+            blobs = _label_blobs(shown, hidden)
+            assert len(blobs) == k, f"{view} view: {len(blobs)} label regions for {k} " \
+                                    f"islands (labels overlapping merge): {blobs}"
+            heights = sorted(b[3] for b in blobs)
+            assert heights[0] >= 5, f"{view} view: a label is {heights[0]} px tall"

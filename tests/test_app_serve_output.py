@@ -44,6 +44,16 @@ def _serve(data: Path, attempts: int = 5) -> tuple[subprocess.Popen, int, str]:
     raise AssertionError("no free pair of ports")
 
 
+def _interrupt(process: subprocess.Popen) -> tuple[str, str]:
+    """Ctrl-C (SIGINT) to a running command: what it printed, stdout and stderr."""
+    process.send_signal(signal.SIGINT)
+    try:
+        return process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.communicate()
+
+
 def test_serve_prints_one_line_on_stdout_and_stops_quietly(data: Path) -> None:
     process, port, first = _serve(data)
     try:
@@ -53,12 +63,7 @@ def test_serve_prints_one_line_on_stdout_and_stops_quietly(data: Path) -> None:
         assert [r["id"] for r in runs] == [RUN_ID]
         assert httpx.get(f"http://127.0.0.1:{port + 1}/", timeout=30).status_code == 200
     finally:
-        process.send_signal(signal.SIGINT)
-        try:
-            out, err = process.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            out, err = process.communicate()
+        out, err = _interrupt(process)
     assert out == "", f"more on stdout after the app's line: {out!r}"
     assert "viser" not in err and "Websocket" not in err, err
     assert "press Ctrl-C to stop" in err
@@ -97,12 +102,7 @@ def test_demo_json_prints_one_json_object_on_stdout(tmp_path: Path) -> None:
                 time.sleep(1.0)
         assert process.poll() is None, process.stderr.read()
     finally:
-        process.send_signal(signal.SIGINT)
-        try:
-            out, err = process.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            out, err = process.communicate()
+        out, err = _interrupt(process)
     result = json.loads(out)  # the whole of stdout is one object
     assert result["run"].endswith("walking-graph.run.npz") and result["mean_error_mm"] > 0
     assert f"gpdmgraph app: open http://127.0.0.1:{port}/" in err

@@ -6,16 +6,9 @@ frustum stayed hidden, until the frame next changed."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from app_fixtures import start_server
-from scene_pixels import arrived, settled
-
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
+from scene_pixels import arrived, scene_page, settled
 
 pytestmark = pytest.mark.browser
 
@@ -28,38 +21,22 @@ def _changed(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def test_a_view_button_shows_that_views_frame_at_once(demo_data) -> None:
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: apt-get install chromium")
-    from playwright.sync_api import sync_playwright
-
-    server = start_server(demo_data.data_dir)
-    try:
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 1000})
-            page.goto(server.scene_url + f"?run={demo_data.run_id}&view=body&frame=5")
-            page.get_by_text("5 / 29").first.wait_for(timeout=90_000)
-            page.add_style_tag(content=".mantine-Notifications-root { display: none "
-                                       "!important; }")
-            (session,) = server.sessions.values()
-            scene = session.scene
-            handles = scene._handles
-            for name, frustum in (("camera", False), ("body", True), ("latent", True),
-                                  ("camera", False)):
-                page.get_by_role("button", name=name, exact=True).click()
-                arrived(scene, name)
-                shown = settled(page)
-                # right after the click, before anything else moves the frame
-                assert handles["camera"].visible is frustum, name
-                assert handles["tracked"].wireframe is (name == "camera"), name
-                scene.show_frame(scene.frame)  # what a frame change would draw
-                redrawn = settled(page)
-                # 5.8 % in the camera view before (the frustum's picture over the bodies); a
-                # loaded renderer's last frame can differ by 0.5 %
-                assert _changed(shown, redrawn) < 0.02, (
-                    f"{name} view: {100 * _changed(shown, redrawn):.1f} % of the picture "
-                    "changed when the same frame was drawn again")
-                assert scene.frame == 5
-            browser.close()
-    finally:
-        server.stop()
+    with scene_page(demo_data.data_dir, f"run={demo_data.run_id}&view=body&frame=5", 1400, 1000,
+                    shows="5 / 29") as (_, page, scene):
+        handles = scene._handles
+        for name, frustum in (("camera", False), ("body", True), ("latent", True),
+                              ("camera", False)):
+            page.get_by_role("button", name=name, exact=True).click()
+            arrived(scene, name)
+            shown = settled(page)
+            # right after the click, before anything else moves the frame
+            assert handles["camera"].visible is frustum, name
+            assert handles["tracked"].wireframe is (name == "camera"), name
+            scene.show_frame(scene.frame)  # what a frame change would draw
+            redrawn = settled(page)
+            # 5.8 % in the camera view before (the frustum's picture over the bodies); a
+            # loaded renderer's last frame can differ by 0.5 %
+            assert _changed(shown, redrawn) < 0.02, (
+                f"{name} view: {100 * _changed(shown, redrawn):.1f} % of the picture "
+                "changed when the same frame was drawn again")
+            assert scene.frame == 5
