@@ -4,7 +4,8 @@ step-through shows them under the stage's name.
 
 * likelihood: the ESS of the new weights and how heavy the heaviest particle is;
 * resampling: the ESS before and after, and how many distinct particles survived;
-* inter_transition: how many particles jumped, from which space to which;
+* inter_transition: how many particles changed space, from which to which, and how many
+  of them went on through a link at their space's end rather than by a candidate's jump;
 * intra_transition: how far the particles moved in latent space and on the ground;
 * mapping: the spread of the decoded poses (RMS distance of the particles' markers from their
   mean pose);
@@ -36,8 +37,11 @@ class StageExplanation:
     """Indices of the particles that changed space (inter-transition)."""
 
 
-def explain_stage(stage: str, before, after) -> StageExplanation:
-    """The explanation of ``stage`` turning the particles ``before`` into ``after``."""
+def explain_stage(stage: str, before, after, at_end: np.ndarray | None = None
+                  ) -> StageExplanation:
+    """The explanation of ``stage`` turning the particles ``before`` into ``after``;
+    ``at_end`` (P,) marks the particles that were at their space's last frame before an
+    inter-transition (they go on through a link), when the model can say."""
     out = StageExplanation(stage)
     p = len(after.weights)
     if stage == "likelihood":
@@ -69,6 +73,11 @@ def explain_stage(stage: str, before, after) -> StageExplanation:
                      + (f" ({moves})" if moves else ""),
                      "drawn as arrows in the latent view" if len(changed) else
                      "every particle stayed in its space"]
+        if at_end is not None and len(changed):
+            linked = int(np.count_nonzero(np.asarray(at_end, dtype=bool)[changed]))
+            out.numbers["through_links"] = float(linked)
+            out.lines.insert(1, f"{linked} of them went on through a link at their space's "
+                                f"end, {len(changed) - linked} by a candidate's jump")
     elif stage == "intra_transition":
         dz = np.linalg.norm(np.asarray(after.z) - np.asarray(before.z), axis=1)
         dg = np.linalg.norm(np.asarray(after.ground) - np.asarray(before.ground), axis=1)

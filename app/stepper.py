@@ -105,6 +105,15 @@ class LiveStepper:
         self.scene.show_live(0, state.space, state.z, state.weights, state.markers)
         return self.last
 
+    def _at_space_end(self, state) -> np.ndarray | None:
+        """Which particles sit at their space's last frame, before the inter-transition (they
+        go on through a link); None for the other stages, or a model that has no spaces (the
+        truth replay)."""
+        if STAGES[self.filter.stage] != "inter_transition":
+            return None
+        at_end = getattr(self.filter.model, "at_space_end", None)
+        return None if at_end is None else at_end(state.space, state.z)
+
     def _info(self, frame: int, stage: str, seconds: float, state,
               explanation: StageExplanation | None = None) -> dict:
         w = state.weights
@@ -127,9 +136,10 @@ class LiveStepper:
             if self.filter.done:
                 raise InputError("the live filter has tracked every frame")
             before = self.state
+            at_end = self._at_space_end(before)
             result = self.filter.step_stage()
             state = result.state
-            explanation = explain_stage(result.stage, before, state)
+            explanation = explain_stage(result.stage, before, state, at_end)
             self.last = self._info(result.frame, result.stage, result.seconds, state,
                                    explanation)
             self.state = state

@@ -169,3 +169,34 @@ def test_the_ess_plot_keeps_its_legend_short_and_its_top_tick_inside(scene: Scen
         assert list(folder._children.values()) == [gui.filter.ess_plot, gui.filter.ess_rule]
     finally:
         gui.close()
+
+
+def test_the_step_through_tells_links_from_jumps(demo_data) -> None:
+    """The demo's first pose continues where its training take ends, so particles seeded there
+    sit at their space's last frame and go on through its link at the first inter-transition:
+    the step-through said they all "jumped to another latent space" (356 of 1000 in the
+    full-size demo), as if the candidates had sent them."""
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        view = SceneView(server, Registry(demo_data.data_dir))
+        view.set_run(demo_data.run_id)
+        stepper = LiveStepper(view)
+        try:
+            stepper.start(view.run)
+            stepper.next_stage()  # likelihood
+            stepper.next_stage()  # resampling
+            before = stepper.state
+            model = stepper.filter.model
+            at_end = model.at_space_end(before.space, before.z)
+            inter = stepper.next_stage()["explain"]
+            moved = before.space != stepper.state.space
+            assert inter.stage == "inter_transition" and inter.numbers["jumped"] == moved.sum()
+            assert inter.numbers["through_links"] == np.count_nonzero(moved & at_end) > 0
+            candidates = int(moved.sum() - np.count_nonzero(moved & at_end))
+            assert inter.lines[1] == (f"{int(inter.numbers['through_links'])} of them went on "
+                                      f"through a link at their space's end, {candidates} by a "
+                                      "candidate's jump")
+        finally:
+            stepper.close()
+    finally:
+        server.stop()

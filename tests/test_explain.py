@@ -45,6 +45,13 @@ def test_inter_transition_counts_jumps_by_pair() -> None:
     assert "4 of 6 particles jumped" in e.lines[0] and "0 → 1: 2" in e.lines[0]
     quiet = explain_stage("inter_transition", before, before)
     assert quiet.jumps == [] and quiet.lines[1] == "every particle stayed in its space"
+    # particles 0 and 3 were at their space's last frame: they went on through its link
+    linked = explain_stage("inter_transition", before, after,
+                           at_end=np.array([True, False, False, True, False, True]))
+    assert linked.numbers == {"jumped": 4.0, "through_links": 3.0}
+    assert linked.lines[1] == "3 of them went on through a link at their space's end, 1 by a " \
+                              "candidate's jump"
+    assert "through_links" not in e.numbers and len(e.lines) == 2
 
 
 def test_intra_transition_and_mapping_measure_moves_and_spread() -> None:

@@ -106,10 +106,8 @@ class GPDMGraph(LatentSpaces):
 
     def jump_probability(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
         """(P,) probability that each particle (space, latent z) leaves its space this frame."""
-        space = np.asarray(space, dtype=np.int64)
-        g = self.continuation.phase(space, np.atleast_2d(z))
         p = self.exit_probabilities(space, z).max(axis=1, initial=0.0)
-        return np.where(self.continuation.end_target[g] >= 0, self.settings.link_rate, p)
+        return np.where(self.at_space_end(space, z), self.settings.link_rate, p)
 
     def inter_transition(
         self, space: np.ndarray, z: np.ndarray, poses: np.ndarray, rng: np.random.Generator

@@ -314,6 +314,13 @@ class LatentSpaces:
             out[m] = self.gpdms[k].dynamics_mean(z[m])
         return out
 
+    def at_space_end(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """(P,) True for particles (space, latent z) at their space's last training frame: the
+        inter-transition takes them on through the space's link (at a take's end, to its best
+        continuation elsewhere), whatever the candidates say."""
+        g = self.continuation.phase(np.asarray(space, dtype=np.int64), np.atleast_2d(z))
+        return self.continuation.end_target[g] >= 0
+
     @functools.cached_property
     def continuation(self) -> Continuation:
         """The landing tables of these spaces (built on first use, with the settings' windows
