@@ -236,7 +236,7 @@ class JobManager:
             with self._lock:
                 self._jobs[job.id] = job
         self._changed(job)
-        self._pool.submit(self._run, job, model)
+        self._pool.submit(self._run, job)
         return job
 
     def _release(self, job: Job) -> None:
@@ -251,9 +251,9 @@ class JobManager:
         except Exception:  # what is left behind is logged; the job's end stands
             log.exception("job %s (%s): releasing its files failed", job.id, job.kind)
 
-    def _run(self, job: Job, model: BaseModel) -> None:
+    def _run(self, job: Job) -> None:
         try:
-            self._run_job(job, model)
+            self._run_job(job, job.checked)
         finally:
             self._release(job)  # already released by _finish unless that failed
 
