@@ -125,6 +125,7 @@ async def _converted(file: UploadFile, folder: Path, target: Path, original: str
     removes the temporary file when it ends. Refused here, the temporary file goes at once."""
     fd, name = tempfile.mkstemp(prefix=".upload-", suffix=Path(original).suffix, dir=folder)
     received = Path(name)
+    queued = False
     try:
         with os.fdopen(fd, "wb") as handle:
             await _receive(file, handle, limit)
@@ -133,16 +134,15 @@ async def _converted(file: UploadFile, folder: Path, target: Path, original: str
             "received": received.relative_to(state.data_dir).as_posix(), "name": original,
             "out": target.relative_to(state.data_dir).as_posix(), "overwrite": overwrite,
             "limit_bytes": limit}, internal=True)
+        queued = True  # the job removes the received file from here on
     except ConvertError as exc:
-        received.unlink(missing_ok=True)
         raise HTTPException(422, str(exc)) from None
     except JobParamError as exc:
-        received.unlink(missing_ok=True)
         if exc.status == 409 and target.exists() and not overwrite:
             raise exists from None  # it appeared while this upload was received
         raise HTTPException(exc.status, "; ".join(m for _, m in exc.errors)) from None
-    except BaseException:
-        received.unlink(missing_ok=True)
-        raise
+    finally:
+        if not queued:  # refused, or the request was cut: nothing of it stays
+            received.unlink(missing_ok=True)
     return JSONResponse(state.jobs.snapshot(job.id), status_code=202,
                         headers={"Location": f"/api/jobs/{job.id}"})
