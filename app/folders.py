@@ -27,9 +27,12 @@ def making(folder: Path) -> Iterator[list[Path]]:
     raises, those of them still empty are removed again."""
     folder = Path(folder)
     with _lock:
-        missing = [f for f in (folder, *folder.parents) if not f.exists()][::-1]
-        folder.mkdir(parents=True, exist_ok=True)
-        made = [f for f in missing if f.is_dir()]
+        made = [f for f in (folder, *folder.parents) if not f.exists()][::-1]
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            _remove_empty([f for f in made if f.is_dir()])
+            raise
         _writing[folder] += 1
     failed = True
     try:

@@ -16,7 +16,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from app import pipeline
+from app import folders, pipeline
 from app.convert import convert_to_mp4
 from app.exports import overlay_path, overlay_video
 from app.jobs import JobKind, JobParamError, Report
@@ -148,6 +148,9 @@ class ConvertParams(_Params):
     overwrite: bool = Field(False, description="replace a file of that name (never one in use)")
     limit_bytes: int | None = Field(None, ge=1, description="largest .mp4 kept (the upload "
                                                            "limit)")
+    made: list[str] = Field(default_factory=list,
+                            description="the folders the upload made for it, outermost first: "
+                                        "removed when the job ends with nothing in them")
 
 
 CONVERT_SHARE = 0.9
@@ -409,6 +412,8 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
             raise JobParamError([("received", f"no received upload {p.received!r}")])
         _check_suffix(p.out, ".mp4")
         _inside(data_dir, "out", p.out)
+        for folder in p.made:
+            _inside(data_dir, "made", folder)
         return p
 
     def run_convert(p: ConvertParams, report: Report) -> dict:
@@ -426,6 +431,7 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
 
     def release_convert(p: ConvertParams) -> None:
         inside(data_dir, p.received).unlink(missing_ok=True)
+        folders.remove_empty([inside(data_dir, f) for f in p.made])
 
     def words(params: type[BaseModel]) -> Callable[[str], str]:
         return lambda message: web_words(message, data_dir, params.model_fields)

@@ -19,10 +19,17 @@ import httpx2 as httpx
 import numpy as np
 import pytest
 from app_fixtures import start_server
+from fastapi.testclient import TestClient
 from vision_fixtures import read_video
 
+from app import folders
+from app.api import AppState, create_app
 from app.convert import ConvertError, convert_to_mp4
-from app.job_kinds import CONVERT_SHARE
+from app.guard import OutputGuard
+from app.job_kinds import CONVERT_SHARE, job_kinds
+from app.jobs import JobManager
+from app.runs import Registry
+from app.store import AnnotationStore
 
 FRAMES, FPS, SIZE = 30, 25.0, (64, 48)
 LONG_FRAMES, LONG_SIZE = 3000, (320, 240)
@@ -177,7 +184,7 @@ def test_an_unreadable_video_is_refused_at_once_and_a_cut_one_fails_its_job(
         "holiday.mov: OpenCV cannot read it as a video; convert it yourself, e.g. ffmpeg -i "
         "holiday.mov -c:v mpeg4 -q:v 2 holiday.mp4")
     folder = server.data_dir / "bad"
-    assert _names(folder) == []
+    assert not folder.exists()  # nor the folder it was to go in
     source = tmp_path / "cut.avi"
     _video(source, "MJPG")
     data = source.read_bytes()
@@ -188,7 +195,87 @@ def test_an_unreadable_video_is_refused_at_once_and_a_cut_one_fails_its_job(
     assert failed["error"].startswith("cut.avi: it says 30 frames and OpenCV reads ")
     assert failed["error"].endswith("; convert it yourself, e.g. ffmpeg -i cut.avi -c:v mpeg4 "
                                     "-q:v 2 cut.mp4")
-    assert _names(folder) == []
+    assert not folder.exists()
+
+
+LIMIT = 20_000
+"""The upload limit of :func:`limited`: the test clip (14 kB as MJPG) fits, 21 kB does not."""
+
+
+def _tree(data: Path) -> list[str]:
+    """Every file and folder under ``data``, as paths relative to it."""
+    return sorted(p.relative_to(data).as_posix() for p in data.rglob("*"))
+
+
+@pytest.fixture()
+def limited(tmp_path):
+    """The app (TestClient) on a data folder of its own with a 20 kB upload limit, and that
+    folder, which holds an empty folder ``kept``."""
+    data = tmp_path / "data"
+    (data / "kept").mkdir(parents=True)
+    registry = Registry(data)
+    store = AnnotationStore(data / "annotations.sqlite")
+    jobs = JobManager(job_kinds(data, registry), guard=OutputGuard(data, registry,
+                                                                   store.path).check)
+    state = AppState(data, registry, store, jobs, upload_limit_bytes=LIMIT)
+    with TestClient(create_app(state), base_url="http://127.0.0.1") as client:
+        yield client, data
+    jobs.shutdown()
+
+
+@pytest.mark.parametrize("dest", ["new/deeper", "kept/inner"])
+@pytest.mark.parametrize("name, content, kind, status, says", [
+    ("big.bvh", b"x" * (LIMIT + 1000), "mocap", 413, "limit of 20000 bytes"),
+    ("big.avi", b"x" * (LIMIT + 1000), "video", 413, "limit of 20000 bytes"),
+    ("clip.txt", b"abc", "video", 400, "must be named *.mp4"),
+    ("holiday.mov", b"not a video at all" * 100, "video", 422, "OpenCV cannot read it")])
+def test_a_refused_upload_leaves_the_data_folder_as_it_was(limited, dest, name, content, kind,
+                                                           status, says) -> None:
+    client, data = limited
+    before = _tree(data)
+    answer = client.post("/api/uploads", params={"dest": dest, "kind": kind},
+                         files={"file": (name, content)})
+    assert answer.status_code == status and says in answer.json()["detail"], answer.text
+    assert _tree(data) == before  # before, the folders made for dest stayed, empty
+    stored = client.post("/api/uploads", params={"dest": dest, "kind": "mocap"},
+                         files={"file": ("walk.bvh", b"HIERARCHY\n")})
+    assert stored.status_code == 201  # the same dest, accepted: its folders are made
+    assert _tree(data) == sorted({*before, *(f"{dest}/walk.bvh", dest, dest.split("/")[0])})
+
+
+def test_a_failed_conversion_leaves_the_data_folder_as_it_was(limited, tmp_path) -> None:
+    client, data = limited
+    source = tmp_path / "cut.avi"
+    _video(source, "MJPG")
+    cut = source.read_bytes()[: source.stat().st_size // 2]
+    before = _tree(data)
+    answer = client.post("/api/uploads", params={"dest": "new/deeper", "kind": "video"},
+                         files={"file": ("cut.avi", cut)})
+    assert answer.status_code == 202, answer.text
+    assert answer.json()["params"]["made"] == ["new", "new/deeper"]
+    failed = _wait(client, answer.json()["id"])
+    assert failed["state"] == "failed" and "cut.avi: it says 30 frames" in failed["error"]
+    assert _tree(data) == before  # before, new/deeper stayed, empty
+
+
+def test_a_folder_another_upload_is_writing_in_is_not_removed(tmp_path) -> None:
+    with folders.making(tmp_path / "a/b") as made:
+        (tmp_path / "a/b/.upload-1").write_bytes(b"received")
+    assert made == [tmp_path / "a", tmp_path / "a/b"]
+    (tmp_path / "a/b/.upload-1").unlink()  # this upload's job ends, leaving nothing
+    with folders.making(tmp_path / "a/b") as also:
+        assert also == []  # a second upload into the same folder, not yet written
+        folders.remove_empty(made)
+        assert (tmp_path / "a/b").is_dir()  # kept for the second upload
+        (tmp_path / "a/b/walk.bvh").write_bytes(b"HIERARCHY")
+    folders.remove_empty(made)
+    assert _tree(tmp_path) == ["a", "a/b", "a/b/walk.bvh"]
+    (tmp_path / "a/b/walk.bvh").unlink()
+    folders.remove_empty(made)
+    assert _tree(tmp_path) == []
+    with pytest.raises(RuntimeError), folders.making(tmp_path / "c/d"):
+        raise RuntimeError("refused before it wrote anything")
+    assert _tree(tmp_path) == []
 
 
 def test_a_conversion_is_not_a_form_nor_a_job_a_request_may_start(http) -> None:
@@ -213,9 +300,9 @@ def test_a_server_stopped_with_conversions_queued_leaves_no_received_file(tmp_pa
     finally:
         app.stop()
     deadline = time.monotonic() + 30
-    while _names(tmp_path / "data/q") and time.monotonic() < deadline:
+    while (tmp_path / "data/q").exists() and time.monotonic() < deadline:
         time.sleep(0.05)  # the running one stops at its next progress report
-    assert _names(tmp_path / "data/q") == []
+    assert not (tmp_path / "data/q").exists()  # nor the folder the uploads made
 
 
 def test_the_converted_video_keeps_to_the_limits(tmp_path) -> None:

@@ -16,6 +16,7 @@ from fastapi import APIRouter, HTTPException, Query, Request, UploadFile
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
+from app import folders
 from app.convert import CONVERTED, ConvertError, probe
 from app.guard import OutputGuard
 from app.jobs import JobParamError
@@ -37,11 +38,13 @@ CONVERTING = {
                    "``path``, ``bytes``, ``converted_from``, ``frames``, ``fps``; a video that "
                    "fails converting ends ``failed`` with ``error`` saying why and how to "
                    "convert it by hand. The .mp4 appears whole when the job is done, never "
-                   "before; a failed or cancelled job leaves nothing.",
+                   "before; a failed or cancelled job leaves nothing (``params.made``, the "
+                   "folders the upload made, go too when nothing else is in them).",
     "content": {"application/json": {"example": {
         "id": "3f2a9c1d0b4e", "kind": "convert", "state": "queued", "progress": 0.0,
         "params": {"received": "mine/.upload-k2j4.avi", "name": "clip.avi",
-                   "out": "mine/clip.mp4", "overwrite": False, "limit_bytes": 209715200},
+                   "out": "mine/clip.mp4", "overwrite": False, "limit_bytes": 209715200,
+                   "made": ["mine"]},
         "message": "", "result": None, "error": None, "created": 1766620800.0,
         "finished": None, "revision": 1}}}}
 
@@ -51,7 +54,7 @@ CONVERTING = {
     202: CONVERTING,
     409: {"description": "a file of that name exists (and not ``overwrite``), is in use, or "
                          "a queued conversion will write it"},
-    413: {"description": "over the upload limit; nothing is kept"},
+    413: {"description": "over the upload limit; nothing is kept, not even the folder"},
     422: {"description": "an .avi or .mov OpenCV cannot read (no frame, no frame rate)"}})
 async def upload(state: State, request: Request, file: UploadFile,
                  dest: str = Query(..., description="folder inside the data folder"),
@@ -59,13 +62,15 @@ async def upload(state: State, request: Request, file: UploadFile,
                  overwrite: bool = Query(False, description="replace a file of that name "
                                                             "(never one in use)")) -> dict:
     """Store a file (a capture bundle's video, a mocap file, ...) in a folder of the data
-    folder (201); refused with 413 over the size limit (nothing is kept then), with 409 when a
-    file of that name exists and ``overwrite`` is not set, or when the file is in use (the
-    annotation database, a bundle or model of a run), overwrite or not. A video named
+    folder (201); refused with 413 over the size limit, with 409 when a file of that name
+    exists and ``overwrite`` is not set, or when the file is in use (the annotation database,
+    a bundle or model of a run), overwrite or not. A video named
     ``.avi`` or ``.mov`` becomes ``.mp4`` of the same name, frame for frame at its frame rate,
     in a background job: the answer is 202 with the job (follow it at ``/api/jobs/{id}`` or
     ``/api/events``, cancel it at ``/api/jobs/{id}/cancel``); one whose first frame OpenCV
-    cannot read is refused at once with 422."""
+    cannot read is refused at once with 422. A refused upload leaves the data folder as it
+    was: no file, and none of the folders it made for ``dest`` (nor does a failed or
+    cancelled conversion)."""
     limit = state.upload_limit_bytes
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
@@ -95,12 +100,12 @@ async def upload(state: State, request: Request, file: UploadFile,
                                  "cancel that job")
     if target.exists() and not overwrite:
         raise exists
-    folder.mkdir(parents=True, exist_ok=True)
     if convert:
         return await _converted(file, folder, target, original, overwrite, limit, state, exists)
     size = 0
-    try:
-        with atomic_path(target, replace=overwrite) as tmp, open(tmp, "wb") as handle:
+    try:  # a refusal from here on (too large, cut short) leaves no file and no folder it made
+        with folders.making(folder), atomic_path(target, replace=overwrite) as tmp, \
+                open(tmp, "wb") as handle:
             size = await _receive(file, handle, limit)
     except FileExistsError:  # another upload of that name finished first: it stays
         raise exists from None
@@ -122,8 +127,11 @@ async def _converted(file: UploadFile, folder: Path, target: Path, original: str
                      overwrite: bool, limit: int, state, exists: HTTPException) -> JSONResponse:
     """The upload received into a hidden temporary file beside the target and probed (its
     first frame, on a worker thread); its conversion to the target .mp4 queued as a job, which
-    removes the temporary file when it ends. Refused here, the temporary file goes at once."""
-    fd, name = tempfile.mkstemp(prefix=".upload-", suffix=Path(original).suffix, dir=folder)
+    removes the temporary file (and the folders made for it, if the job leaves them empty) when
+    it ends. Refused here, the temporary file and those folders go at once."""
+    with folders.making(folder) as made:
+        fd, name = tempfile.mkstemp(prefix=".upload-", suffix=Path(original).suffix,
+                                    dir=folder)
     received = Path(name)
     queued = False
     try:
@@ -133,7 +141,8 @@ async def _converted(file: UploadFile, folder: Path, target: Path, original: str
         job = state.jobs.start("convert", {
             "received": received.relative_to(state.data_dir).as_posix(), "name": original,
             "out": target.relative_to(state.data_dir).as_posix(), "overwrite": overwrite,
-            "limit_bytes": limit}, internal=True)
+            "limit_bytes": limit,
+            "made": [f.relative_to(state.data_dir).as_posix() for f in made]}, internal=True)
         queued = True  # the job removes the received file from here on
     except ConvertError as exc:
         raise HTTPException(422, str(exc)) from None
@@ -144,5 +153,6 @@ async def _converted(file: UploadFile, folder: Path, target: Path, original: str
     finally:
         if not queued:  # refused, or the request was cut: nothing of it stays
             received.unlink(missing_ok=True)
+            folders.remove_empty(made)
     return JSONResponse(state.jobs.snapshot(job.id), status_code=202,
                         headers={"Location": f"/api/jobs/{job.id}"})
