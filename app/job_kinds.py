@@ -153,6 +153,10 @@ class ConvertParams(_Params):
                                         "removed when the job ends with nothing in them")
 
 
+CONVERT_LANE = "convert"
+"""The conversions' own worker (:attr:`app.jobs.JobKind.lane`): an upload is converted while a
+learning or tracking job runs, one conversion at a time."""
+
 CONVERT_SHARE = 0.9
 """Of a conversion's progress, the share of reading and re-encoding the frames; the rest is
 reading the .mp4 back to check it (here 5 % of the time for a plain picture, 17 % for noise at
@@ -449,5 +453,5 @@ def job_kinds(data_dir: Path, registry: Registry | None = None,
                            words(OverlayParams)),
         "convert": JobKind("Convert an uploaded video", ConvertParams, run_convert,
                            resolve_convert, lambda p: {"out": inside(data_dir, p.out)},
-                           release=release_convert, internal=True),
+                           release=release_convert, internal=True, lane=CONVERT_LANE),
     }

@@ -7,9 +7,13 @@ the parameters before anything runs: a bad value raises :class:`JobParamError` n
 (the API answers 422), and an output file that exists, or that a queued job will write, raises it
 too (409) unless the parameters say ``overwrite``. ``report(fraction, message)`` records progress
 and raises :class:`Cancelled` once the job has been cancelled, so a long job stops at its next
-progress report. Jobs run one at a time on a worker thread (this is a 2-core machine and the
-library's numerics are already vectorised); their state is kept in memory and shown by the API.
-A failed job's error is one line; the traceback goes to the server's log.
+progress report. Jobs run one at a time per lane (:attr:`JobKind.lane`), each lane on its own
+worker thread, in the order they were started: learning, rendering, tracking and exports share
+the ``main`` lane (this is a 2-core machine and the library's numerics are already vectorised),
+and an upload's conversion has a lane of its own, so a minute's video is converted while a long
+learning job runs, never queued behind it (nor holding it up). At most one job per lane runs at
+once. Their state is kept in memory and shown by the API, whatever the lane. A failed job's
+error is one line; the traceback goes to the server's log.
 
 Every change of a job raises its ``revision`` (under the manager's lock, so a job's copies are
 ordered): a page that holds copies from a listing and from the live feed keeps the one with the
@@ -37,6 +41,8 @@ log = logging.getLogger(__name__)
 
 Report = Callable[[float, str], None]
 STATES = ("queued", "running", "done", "failed", "cancelled")
+MAIN_LANE = "main"
+"""The lane (worker) of every job kind that does not name another."""
 
 
 class Cancelled(Exception):
@@ -68,7 +74,8 @@ class JobKind:
     started or when the server stops with it queued): it removes what the job was handed (an
     upload's received file). An ``internal`` kind is started by the app itself (an upload's
     conversion), never from a form: ``GET /api/jobs/kinds`` leaves it out and ``POST
-    /api/jobs`` refuses it.
+    /api/jobs`` refuses it. ``lane`` names the worker the job runs on: jobs of one lane run one
+    at a time, in order; jobs of two lanes at the same time.
     """
 
     title: str
@@ -79,6 +86,7 @@ class JobKind:
     words: Callable[[str], str] | None = None
     release: Callable[[Any], None] | None = None
     internal: bool = False
+    lane: str = MAIN_LANE
 
     def form(self) -> dict:
         """What the jobs page builds its form from: the title and the JSON schema."""
@@ -148,8 +156,7 @@ def validation_errors(exc: ValidationError) -> list[tuple[str, str]]:
 class JobManager:
     """Starts, tracks and cancels jobs of the registered kinds."""
 
-    def __init__(self, kinds: dict[str, JobKind], workers: int = 1,
-                 progress_interval_s: float = 0.2,
+    def __init__(self, kinds: dict[str, JobKind], progress_interval_s: float = 0.2,
                  guard: Callable[[dict[str, Path]], None] | None = None):
         self.kinds = dict(kinds)
         self.guard = guard
@@ -158,7 +165,10 @@ class JobManager:
         self._jobs: dict[str, Job] = {}
         self._lock = threading.Lock()
         self._start_lock = threading.Lock()  # check outputs and reserve them as one step
-        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="gpdmgraph-job")
+        self._pools = {lane: ThreadPoolExecutor(max_workers=1,
+                                                thread_name_prefix=f"gpdmgraph-job-{lane}")
+                       for lane in sorted({spec.lane for spec in self.kinds.values()})}
+        """One worker per lane (:attr:`JobKind.lane`); its threads start with its first job."""
         self._listeners: list[Listener] = []
         self.progress_interval_s = progress_interval_s
 
@@ -236,7 +246,7 @@ class JobManager:
             with self._lock:
                 self._jobs[job.id] = job
         self._changed(job)
-        self._pool.submit(self._run, job)
+        self._pools[self.kinds[kind].lane].submit(self._run, job)
         return job
 
     def _release(self, job: Job) -> None:
@@ -351,7 +361,8 @@ class JobManager:
         """Cancel every job; a queued one never runs, and what it was handed is released."""
         for job in self.list():
             job.cancel_event.set()
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        for pool in self._pools.values():
+            pool.shutdown(wait=False, cancel_futures=True)
         for job in self.list():
             if job.state == "queued":
                 self._release(job)

@@ -11,7 +11,10 @@ These run against a real server (uvicorn and viser on free ports) over HTTP."""
 
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
@@ -20,6 +23,7 @@ import numpy as np
 import pytest
 from app_fixtures import start_server
 from fastapi.testclient import TestClient
+from pydantic import BaseModel
 from vision_fixtures import read_video
 
 from app import folders
@@ -27,7 +31,7 @@ from app.api import AppState, create_app
 from app.convert import ConvertError, convert_to_mp4
 from app.guard import OutputGuard
 from app.job_kinds import CONVERT_SHARE, job_kinds
-from app.jobs import JobManager
+from app.jobs import JobKind, JobManager
 from app.runs import Registry
 from app.store import AnnotationStore
 
@@ -207,20 +211,30 @@ def _tree(data: Path) -> list[str]:
     return sorted(p.relative_to(data).as_posix() for p in data.rglob("*"))
 
 
-@pytest.fixture()
-def limited(tmp_path):
-    """The app (TestClient) on a data folder of its own with a 20 kB upload limit, and that
-    folder, which holds an empty folder ``kept``."""
-    data = tmp_path / "data"
-    (data / "kept").mkdir(parents=True)
+@contextmanager
+def _app(data: Path, extra: dict[str, JobKind] | None = None) -> Iterator[TestClient]:
+    """The app (TestClient) on ``data`` with a 20 kB upload limit, the app's job kinds and
+    ``extra`` ones."""
     registry = Registry(data)
     store = AnnotationStore(data / "annotations.sqlite")
-    jobs = JobManager(job_kinds(data, registry), guard=OutputGuard(data, registry,
-                                                                   store.path).check)
+    jobs = JobManager({**job_kinds(data, registry), **(extra or {})},
+                      guard=OutputGuard(data, registry, store.path).check)
     state = AppState(data, registry, store, jobs, upload_limit_bytes=LIMIT)
-    with TestClient(create_app(state), base_url="http://127.0.0.1") as client:
+    try:
+        with TestClient(create_app(state), base_url="http://127.0.0.1") as client:
+            yield client
+    finally:
+        jobs.shutdown()
+
+
+@pytest.fixture()
+def limited(tmp_path):
+    """:func:`_app` on a data folder of its own, and that folder, which holds an empty folder
+    ``kept``."""
+    data = tmp_path / "data"
+    (data / "kept").mkdir(parents=True)
+    with _app(data) as client:
         yield client, data
-    jobs.shutdown()
 
 
 @pytest.mark.parametrize("dest", ["new/deeper", "kept/inner"])
@@ -256,6 +270,52 @@ def test_a_failed_conversion_leaves_the_data_folder_as_it_was(limited, tmp_path)
     failed = _wait(client, answer.json()["id"])
     assert failed["state"] == "failed" and "cut.avi: it says 30 frames" in failed["error"]
     assert _tree(data) == before  # before, new/deeper stayed, empty
+
+
+class HoldParams(BaseModel):
+    """No parameters: the job runs until the test lets it end."""
+
+
+def test_a_conversion_finishes_while_a_long_job_runs(tmp_path) -> None:
+    """Conversions have a worker of their own: an upload converts while a job of the main
+    worker (where learning, rendering, tracking and exports run, one at a time) is running.
+    Before, the conversion waited behind it, queued until it ended."""
+    released = threading.Event()
+
+    def hold(_params: HoldParams, report) -> dict:
+        while not released.wait(0.01):
+            report(0.5, "holding the main worker")
+        return {"held": True}
+
+    hold_kind = JobKind("Hold", HoldParams, hold)
+    source = tmp_path / "clip.avi"
+    sent = _video(source, "MJPG")
+    data = tmp_path / "data"
+    try:
+        with _app(data, {"hold": hold_kind}) as client:
+            kinds = client.app.state.gpdmgraph.jobs.kinds
+            assert {kinds[k].lane for k in ("train", "track", "render", "demo", "overlay")} \
+                == {hold_kind.lane}  # the hold stands for any of them
+            long = client.post("/api/jobs", json={"kind": "hold", "params": {}}).json()
+            deadline = time.monotonic() + JOB_TIMEOUT_S
+            while client.get(f"/api/jobs/{long['id']}").json()["state"] != "running":
+                assert time.monotonic() < deadline
+                time.sleep(0.01)
+            behind = client.post("/api/jobs", json={"kind": "hold", "params": {}}).json()
+            answer = client.post("/api/uploads", params={"dest": "mine", "kind": "video"},
+                                 files={"file": ("clip.avi", source.read_bytes())})
+            assert answer.status_code == 202, answer.text
+            converted = _wait(client, answer.json()["id"], timeout_s=30)
+            assert converted["state"] == "done", converted  # before: still queued
+            assert client.get(f"/api/jobs/{long['id']}").json()["state"] == "running"
+            assert client.get(f"/api/jobs/{behind['id']}").json()["state"] == "queued"
+            frames, fps = read_video(data / "mine/clip.mp4")
+            assert (len(frames), fps) == (FRAMES, FPS)
+            assert np.abs(_square_x(frames) - _square_x(sent)).max() < 0.5
+            released.set()
+            assert [_wait(client, j["id"])["state"] for j in (long, behind)] == ["done"] * 2
+    finally:
+        released.set()
 
 
 def test_a_folder_another_upload_is_writing_in_is_not_removed(tmp_path) -> None:

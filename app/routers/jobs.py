@@ -45,7 +45,9 @@ def list_jobs(state: State) -> list[dict]:
 def start_job(state: State, body: JobIn) -> dict:
     """Check the parameters, then start a training, rendering, tracking or export job in the
     background. A refused parameter answers 422 (409 for an output that exists) before anything
-    starts, with ``detail`` as FastAPI's own: ``[{"loc": ["body", "params", field], "msg"}]``."""
+    starts, with ``detail`` as FastAPI's own: ``[{"loc": ["body", "params", field], "msg"}]``.
+    These jobs run one at a time, in the order they were started (``state`` ``queued`` until
+    their turn); an upload's conversion runs on a worker of its own, beside them."""
     try:
         return state.jobs.snapshot(state.jobs.start(body.kind, body.params).id)
     except JobParamError as exc:

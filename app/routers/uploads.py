@@ -32,8 +32,10 @@ UPLOAD_KINDS = {"video": (".mp4", ".avi", ".mov"), "mocap": (".amc", ".asf", ".b
 
 CONVERTING = {
     "description": "an .avi or .mov video, received: its conversion to .mp4 is a background "
-                   "job, and this is the job (as ``POST /api/jobs`` answers: ``id``, ``kind`` "
-                   "``convert``, ``state``, ``progress``, ``params.out`` the .mp4 to come; "
+                   "job, on a worker of its own (it does not wait behind a learning or "
+                   "tracking job; conversions run one at a time), and this is the job (as "
+                   "``POST /api/jobs`` answers: ``id``, ``kind`` ``convert``, ``state``, "
+                   "``progress``, ``params.out`` the .mp4 to come; "
                    "``Location`` is ``/api/jobs/{id}``). When it is ``done`` its ``result`` is "
                    "``path``, ``bytes``, ``converted_from``, ``frames``, ``fps``; a video that "
                    "fails converting ends ``failed`` with ``error`` saying why and how to "
