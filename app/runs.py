@@ -409,8 +409,11 @@ def model_header(path: Path) -> dict:
     import zipfile
 
     from gpdmgraph.errors import ModelFileError
+    from gpdmgraph.gp.io import not_a_model_file
     from gpdmgraph.graph.io import read_header
 
+    if (why := not_a_model_file(path)) is not None:
+        raise ModelFileError(why, path)
     try:
         with np.load(path, allow_pickle=False) as data:
             if not isinstance(data, np.lib.npyio.NpzFile) or "header" not in data.files:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import json
+import pickle
 import shutil
 import socket
 import subprocess
@@ -208,6 +209,34 @@ def test_bad_model_file(case, command, good, tmp_path):
         "track", str(good["bundle"]), "--model", str(path), "--method", "gpdm", "--particles",
         "10", "--out", str(tmp_path / "r"), "--json"]
     _assert_refused(argv, "bad.gpdmgraph.npz")
+
+
+NOT_MODELS = {  # what a user may give as --model or to inspect, and what they are told
+    "a folder": (None, "is a folder, not a model file (a model is NAME.gpdmgraph.npz"),
+    "no such file": (b"", "model file does not exist"),
+    "an empty file": (b"", "model file is empty"),
+    "a BVH file": (b"HIERARCHY\nROOT Hips\n", "not a model file: not an npz archive"),
+    "a pickle": (pickle.dumps({"Z": [1.0]}), "not a model file: it holds pickled objects"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NOT_MODELS))
+@pytest.mark.parametrize("command", ["inspect", "track"])
+def test_a_file_that_is_no_model_is_named_as_such(case, command, good, tmp_path):
+    """Before, each of these was "cannot read model file: truncated or corrupt" (numpy's
+    error in brackets), and a BVH file "holds pickled objects" (numpy reads any file that is
+    not an npz archive as a pickle)."""
+    content, says = NOT_MODELS[case]
+    path = tmp_path / "m.gpdmgraph.npz"
+    if content is None:
+        path.mkdir()
+    elif case != "no such file":
+        path.write_bytes(content)
+    argv = ["inspect", str(path), "--json"] if command == "inspect" else [
+        "track", str(good["bundle"]), "--model", str(path), "--method", "gpdm", "--particles",
+        "10", "--out", str(tmp_path / "r"), "--json"]
+    line = _assert_refused(argv, f"{path}: {says}")
+    assert "truncated" not in line
 
 
 def _bundle_with(good: dict, tmp: Path, name: str, content: bytes | None) -> Path:
