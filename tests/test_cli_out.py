@@ -3,11 +3,13 @@ so in one line on stderr; when it fails, it leaves none of them behind; ``--help
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from gpdmgraph.cli import build_parser, main
+from gpdmgraph.cli import PIPE_CLOSED, build_parser, main
 
 
 def test_missing_folders_above_out_are_made_and_said(tmp_path: Path, capsys) -> None:
@@ -63,3 +65,17 @@ def test_an_output_already_there_is_kept_unless_overwrite_is_given(tmp_path: Pat
         assert "exists; give --overwrite to replace it" in err, err
     assert model.read_bytes() == b"kept"
     assert (tmp_path / "walk.run.json").read_text() == "{}"
+
+
+@pytest.mark.parametrize("json_flag", [[], ["--json"]])
+def test_a_reader_that_closes_stdout_early_gets_no_traceback(json_flag: list[str]) -> None:
+    """``gpdmgraph info 07_01 | head -1``: the reader goes before the result is written. Before,
+    a BrokenPipeError traceback (or Python's "Exception ignored ... BrokenPipeError" at exit);
+    now nothing on stderr and the status of a program ended by SIGPIPE."""
+    process = subprocess.Popen([sys.executable, "-m", "gpdmgraph.cli", "info", "07_01",
+                                *json_flag], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               stdin=subprocess.DEVNULL)
+    process.stdout.close()  # long before the command has imported anything
+    err = process.stderr.read().decode()
+    assert process.wait(timeout=60) == PIPE_CLOSED, err
+    assert err == ""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,6 +20,10 @@ from gpdmgraph import __version__
 from gpdmgraph.cli.checks import OUTPUT_KINDS, check_arguments, make_folders, remove_empty
 from gpdmgraph.cli.output import emit
 from gpdmgraph.errors import InputError
+
+PIPE_CLOSED = 141
+"""Exit status when stdout was closed before the result was written (128 + SIGPIPE, as a
+program killed by the signal reports)."""
 
 COMMAND_MODULES = (
     "info",
@@ -77,11 +82,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     made: list = []
+    status = 0
     try:
         made = make_folders(check_arguments(args))
         result = args.func(args)
-        if result is not None:
-            emit(result, as_json=getattr(args, "json", False))
+        if result is not None and not printed(result, as_json=getattr(args, "json", False)):
+            status = PIPE_CLOSED
     except InputError as exc:
         remove_empty(made)
         print(f"gpdmgraph {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
@@ -103,7 +109,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if made:
         print(f"gpdmgraph {args.command}: made folder {made[0]} for --out (it did not exist)",
               file=sys.stderr)
-    return 0
+    return status
+
+
+def printed(result: dict, as_json: bool) -> bool:
+    """Print a command's result on stdout (:func:`emit`); False when the reader closed stdout
+    before it was all written (``gpdmgraph inspect MODEL | head -3``; a BrokenPipeError
+    traceback before). stdout then goes to /dev/null, so Python's own flush at exit does not
+    fail again."""
+    try:
+        emit(result, as_json=as_json)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return False
+    return True
 
 
 def command_parser(parser: argparse.ArgumentParser,
