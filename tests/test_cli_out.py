@@ -48,7 +48,8 @@ def test_an_output_already_there_is_kept_unless_overwrite_is_given(tmp_path: Pat
     video = (bundle / "video.mp4").read_bytes()
     capsys.readouterr()
     assert main(["render", "07_05", "--frames", "1:5", "--out", str(bundle)]) == 2
-    assert "--overwrite" in capsys.readouterr().err
+    assert capsys.readouterr().err == (f"gpdmgraph render: error: {bundle}: --out exists; give "
+                                       "--overwrite to replace it\n")  # the path once
     assert (bundle / "video.mp4").read_bytes() == video
     assert main(["render", "07_05", "--frames", "1:5", "--out", str(bundle), "--overwrite"]) == 0
     assert (bundle / "video.mp4").read_bytes() != video
@@ -57,12 +58,14 @@ def test_an_output_already_there_is_kept_unless_overwrite_is_given(tmp_path: Pat
     model.write_bytes(b"kept")
     run = tmp_path / "walk"
     (tmp_path / "walk.run.json").write_text("{}")
-    for argv in (["train", "07_01", "--method", "graph", "--out", str(model)],
-                 ["track", str(bundle), "--model", str(model), "--out", str(run)]):
+    for argv, there in ((["train", "07_01", "--method", "graph", "--out", str(model)], model),
+                        (["track", str(bundle), "--model", str(model), "--out", str(run)],
+                         tmp_path / "walk.run.json")):
         capsys.readouterr()
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert "exists; give --overwrite to replace it" in err, err
+        assert err.endswith(f": error: {there}: --out exists; give --overwrite to replace "
+                            "it\n"), err
     assert model.read_bytes() == b"kept"
     assert (tmp_path / "walk.run.json").read_text() == "{}"
 

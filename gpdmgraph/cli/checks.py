@@ -129,7 +129,7 @@ def check_not_replacing(path: Path, command: str) -> None:
     else:
         existing = [path] if path.is_file() else []
     if existing:
-        raise InputError(f"--out {existing[0]} exists; give --overwrite to replace it", path)
+        raise InputError("--out exists; give --overwrite to replace it", existing[0])
 
 
 def check_output(path: Path, kind: str) -> list[Path]:
