@@ -37,9 +37,13 @@ class DemoResult:
     run: Path
     segments: int
     candidates: int
-    train_seconds: float
+    train_seconds: float | None
+    """Seconds spent learning the model; None when the model already in the folder was used."""
     track_fps: float
     mean_error_mm: float
+    reused: tuple[str, ...] = ()
+    """What was found in the folder and not made again: ``model``, ``capture`` (the run is
+    always tracked again)."""
 
 
 def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
@@ -55,9 +59,11 @@ def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
     out.mkdir(parents=True, exist_ok=True)
     walking = datasets.protocol("walking")
     model_path, bundle_path, run_path = out / MODEL_NAME, out / BUNDLE_NAME, out / RUN_NAME
-    train_seconds = 0.0
+    train_seconds: float | None = None
+    reused: list[str] = []
     if model_path.is_file():
         graph = load_model(model_path)
+        reused.append("model")
     else:
         report(0.0, "learning the walking graph")
         start = time.perf_counter()
@@ -69,7 +75,9 @@ def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
     test = walking.test_motion()
     if test_frames is not None:
         test = test.select(1, min(int(test_frames), test.n_frames))
-    if not (bundle_path / "camera.json").is_file():
+    if (bundle_path / "camera.json").is_file():
+        reused.append("capture")
+    else:
         report(0.4, "rendering the test capture")
         render_motion(test, bundle_path, seed=seed, spec=graph.spec,
                       progress=lambda i: report(0.4 + 0.1 * i / test.n_frames, "rendering"))
@@ -82,4 +90,4 @@ def make_demo(out_dir: str | Path, particles: int = 1000, seed: int = 0,
     return DemoResult(model=model_path, bundle=bundle_path, run=run_path,
                       segments=graph.n_spaces, candidates=len(graph.candidates.space),
                       train_seconds=train_seconds, track_fps=run.fps,
-                      mean_error_mm=float(np.mean(run["error_mm"])))
+                      mean_error_mm=float(np.mean(run["error_mm"])), reused=tuple(reused))

@@ -89,6 +89,24 @@ def test_serve_starts_nothing_on_a_damaged_run(tmp_path: Path) -> None:
     assert len(err.strip().splitlines()) == 1
 
 
+def test_a_demo_made_again_says_what_it_reused_not_that_learning_took_no_time(
+        tmp_path: Path) -> None:
+    """The second ``gpdmgraph demo`` uses the model and capture of the first: it printed
+    ``"train_seconds": 0.0``, as if learning had taken no time."""
+    from gpdmgraph.cli.demo import demo_summary
+    from gpdmgraph.demo import make_demo
+    from gpdmgraph.graph.segment import SegmentSettings
+
+    small = {"particles": 20, "test_frames": 5,
+             "segment_settings": SegmentSettings(max_iter=5, n_rounds=1)}
+    first = demo_summary(make_demo(tmp_path / "demo", **small))
+    again = demo_summary(make_demo(tmp_path / "demo", **small))
+    assert first["train_seconds"] > 0 and first["reused"] == []
+    assert again["train_seconds"] is None and again["reused"] == ["model", "capture"]
+    assert {k: v for k, v in again.items() if k not in ("train_seconds", "reused", "track_fps")} \
+        == {k: v for k, v in first.items() if k not in ("train_seconds", "reused", "track_fps")}
+
+
 def test_demo_help_names_the_takes_it_learns_and_tracks() -> None:
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices["demo"]
     text = " ".join(sub.format_help().split())

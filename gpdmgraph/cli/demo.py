@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gpdmgraph import datasets
 from gpdmgraph.cli.output import add_json_flag, emit, stage_progress
+
+if TYPE_CHECKING:  # the demo's imports (learning, tracking) wait until it runs
+    from gpdmgraph.demo import DemoResult
 
 
 def clip_text(clip: datasets.Clip) -> str:
@@ -46,6 +50,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def demo_summary(result: DemoResult) -> dict:
+    """What ``gpdmgraph demo`` prints: the files, the model's size, the speeds and the error;
+    ``train_seconds`` is null and ``reused`` says so when the model in DATA/demo was used (it
+    said 0.0 seconds, as if learning had taken no time)."""
+    return {
+        "model": str(result.model), "bundle": str(result.bundle), "run": str(result.run),
+        "segments": result.segments, "candidates": result.candidates,
+        "train_seconds": None if result.train_seconds is None else round(result.train_seconds, 2),
+        "reused": list(result.reused), "track_fps": round(result.track_fps, 2),
+        "mean_error_mm": round(result.mean_error_mm, 2),
+    }
+
+
 def run(args: argparse.Namespace) -> dict | None:
     from gpdmgraph.cli.serve import check_data_folder, check_serve_address
     from gpdmgraph.demo import make_demo
@@ -59,12 +76,7 @@ def run(args: argparse.Namespace) -> dict | None:
                            progress=report)
     finally:
         close()
-    summary = {
-        "model": str(result.model), "bundle": str(result.bundle), "run": str(result.run),
-        "segments": result.segments, "candidates": result.candidates,
-        "train_seconds": round(result.train_seconds, 2), "track_fps": round(result.track_fps, 2),
-        "mean_error_mm": round(result.mean_error_mm, 2),
-    }
+    summary = demo_summary(result)
     if args.no_serve:
         return summary
     emit(summary, as_json=args.json)
