@@ -37,3 +37,16 @@ def test_help_renders_without_escapes_and_every_option_is_explained(command: str
             continue
         assert action.help, f"{command}: {'/'.join(action.option_strings) or action.dest} " \
                             "has no help"
+
+
+@pytest.mark.parametrize("command", sorted(PARSERS))
+def test_every_option_with_a_default_says_it(command: str) -> None:
+    """train's --latent-dim and --seed and experiment tracking's --out did not say theirs (3, 0,
+    ./experiments/tracking) while every other option did."""
+    for action in PARSERS[command]._actions:
+        default = action.default
+        if not action.option_strings or action.required or default is None \
+                or isinstance(default, bool) or default == argparse.SUPPRESS:
+            continue
+        assert "default" in action.help, f"{command} {action.option_strings[-1]}: its help " \
+                                         f"does not say its default {default!r}"

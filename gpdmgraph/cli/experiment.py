@@ -89,7 +89,8 @@ def add_tracking_arguments(parser: argparse.ArgumentParser) -> None:
                              "0, the paper's graph. The switching GPDM and one GPDM are not "
                              "changed by it")
     parser.add_argument("--out", default="experiments/tracking", metavar="DIR",
-                        help="results folder; finished results there are not recomputed")
+                        help="results folder (default ./experiments/tracking); finished "
+                             "results there are not recomputed")
     parser.add_argument("--workers", type=int,
                         help="worker processes of the local Dask cluster (default: one per "
                              "core, at most one per cell)")

@@ -49,9 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_mocap_options(parser, fps_default=60.0)
     parser.add_argument("--method", choices=sorted(METHODS), required=True,
                         help="graph: the GPDM graph; gpdm: one GPDM on all the training data")
-    parser.add_argument("--latent-dim", type=int, default=3, help="latent dimension d")
+    parser.add_argument("--latent-dim", type=int, default=3,
+                        help="latent dimension d of each GPDM (default 3)")
     parser.add_argument("--balanced", action="store_true", help="balanced GPDM (lambda = D/d)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the fit")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the fit (default 0)")
     parser.add_argument("--clip", type=int, default=seg.clip,
                         help=f"graph: frames per segmentation clip (default {seg.clip})")
     parser.add_argument("--threshold", type=float, default=seg.threshold,
