@@ -107,6 +107,16 @@ def test_a_demo_made_again_says_what_it_reused_not_that_learning_took_no_time(
         == {k: v for k, v in first.items() if k not in ("train_seconds", "reused", "track_fps")}
 
 
+def test_track_help_says_which_methods_need_which_model() -> None:
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices["track"]
+    options = {a.dest: " ".join(a.help.split()) for a in sub._actions}
+    # it said "a .gpdmgraph.npz model file" and "dynamics (default graph)", and a track without
+    # --model was refused with "method 'graph' needs --model"
+    assert "needed by every method but truth" in options["model"]
+    assert "a --method gpdm one" in options["model"]
+    assert "truth (the true poses replayed, a sanity check)" in options["method"]
+
+
 def test_demo_help_names_the_takes_it_learns_and_tracks() -> None:
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices["demo"]
     text = " ".join(sub.format_help().split())

@@ -23,9 +23,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "frame's truth seeds the particles, or --init-pose for a capture without "
                     "truth.")
     parser.add_argument("bundle", metavar="BUNDLE", help="capture bundle folder")
-    parser.add_argument("--model", metavar="MODEL", help="a .gpdmgraph.npz model file")
+    parser.add_argument("--model", metavar="MODEL",
+                        help="the .gpdmgraph.npz model file 'gpdmgraph train' wrote; needed by "
+                             "every method but truth (graph and switching take a --method graph "
+                             "model, gpdm a --method gpdm one)")
     parser.add_argument("--method", choices=METHODS, default="graph",
-                        help="dynamics (default graph)")
+                        help="dynamics: graph (the GPDM graph), gpdm (one GPDM), switching "
+                             "(switching GPDM) or truth (the true poses replayed, a sanity "
+                             "check) (default graph)")
     parser.add_argument("--particles", type=int, default=1000, help="particles (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--annealing", type=int, default=1, metavar="L",
