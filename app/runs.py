@@ -416,7 +416,7 @@ def model_header(path: Path) -> dict:
         raise ModelFileError(why, path)
     try:
         with np.load(path, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile) or "header" not in data.files:
+            if "header" not in data.files:  # a zip (not_a_model_file): an NpzFile
                 raise ModelFileError("not a gpdmgraph model file (no 'header' field)", path)
             header = read_header({"header": data["header"]})
     except ModelFileError as exc:

@@ -221,12 +221,17 @@ def test_a_bad_bundle_and_model_are_entries_with_their_error(client, data):
     shutil.copytree(data / BUNDLE_ID, data / "bundles/deep")
     (data / "bundles/deep/camera.json").write_bytes(b"[" * 100_000)
     (data / "models/cut.gpdmgraph.npz").write_bytes((data / MODEL).read_bytes()[:300])
+    (data / "models/text.gpdmgraph.npz").write_bytes(b"HIERARCHY\nROOT Hips\n")
     bundles = {b["id"]: b for b in client.get("/api/bundles").json()}
     assert "not UTF-8" in bundles["bundles/binary"]["error"]
     assert "nested too deeply" in bundles["bundles/deep"]["error"]
     assert "error" not in bundles[BUNDLE_ID] and bundles[BUNDLE_ID]["has_truth"]
     models = {m["id"]: m for m in client.get("/api/models").json()}
     assert "truncated or corrupt" in models["models/cut.gpdmgraph.npz"]["error"]
+    # it said "truncated or corrupt (Cannot load file containing pickled data ...)"
+    assert models["models/text.gpdmgraph.npz"]["error"].endswith(
+        "text.gpdmgraph.npz: not a model file: not an npz archive (a model is "
+        "NAME.gpdmgraph.npz, written by 'gpdmgraph train')")
     assert models[MODEL]["method"] == "gpdm" and "error" not in models[MODEL]
 
 
