@@ -31,6 +31,31 @@ MAX_JSON_BYTES = 10 * 1024 * 1024
 INT64_MAX = 2**63 - 1
 
 
+NPZ_MAGIC = b"PK\x03\x04"
+"""How an npz archive (a zip file) begins."""
+
+
+def npz_kind(path: str | Path) -> str:
+    """What ``path`` is, looked at before numpy reads it: ``npz`` (it begins as a zip archive,
+    as an npz does), ``folder``, ``missing``, ``empty``, ``pickle`` (the pickle protocol's first
+    byte) or ``other``. numpy reads a file of any other content as a pickle, so its own error for
+    a text file speaks of "pickled data" and of how to load it unsafely; the callers say what
+    the file is instead. OSError when the file cannot be read."""
+    path = Path(path)
+    if path.is_dir():
+        return "folder"
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(len(NPZ_MAGIC))
+    except FileNotFoundError:
+        return "missing"
+    if not head:
+        return "empty"
+    if head == NPZ_MAGIC:
+        return "npz"
+    return "pickle" if head[:1] == b"\x80" else "other"
+
+
 def _fail(error: type[InputError], message: str, path: str | Path | None,
           line: int | None) -> InputError:
     return error(message, path=path, line=line)

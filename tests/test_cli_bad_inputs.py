@@ -276,6 +276,25 @@ def test_bad_bundle(case, good, tmp_path):
                      str(tmp_path / "r")], name)
 
 
+NOT_TRUTH = {  # a truth.npz that is no npz archive, and what the user is told
+    "a text file": (b"hello\n", "truth.npz: truth is not an npz archive"),
+    "a pickle": (pickle.dumps({"markers": [0.0]}), "truth.npz: truth holds pickled objects"),
+    "an empty file": (b"", "truth.npz: truth is empty, not an npz archive"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NOT_TRUTH))
+def test_a_truth_that_is_no_npz_archive_is_named_as_such(case, good, tmp_path):
+    """Before, a text or pickled truth.npz got numpy's words: "cannot read truth: truncated or
+    corrupt (This file contains pickled (object) data. If you trust the file you can load it
+    unsafely using the `allow_pickle=` keyword argument or `pickle.load()`.)"."""
+    content, says = NOT_TRUTH[case]
+    folder = _bundle_with(good, tmp_path, "truth.npz", content)
+    line = _assert_refused(["track", str(folder), "--method", "truth", "--particles", "10",
+                            "--out", str(tmp_path / "r")], says)
+    assert "unsafely" not in line and "truncated" not in line
+
+
 def _run_with(good: dict, tmp: Path, header: dict | None = None, **arrays) -> Path:
     with np.load(good["run"]) as data:
         content = {k: data[k] for k in data.files}

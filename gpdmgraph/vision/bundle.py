@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from gpdmgraph.errors import BundleError
-from gpdmgraph.validate import load_json
+from gpdmgraph.validate import load_json, npz_kind
 from gpdmgraph.vision.camera import Camera
 from gpdmgraph.vision.observe import Observation, ObserveSettings
 
@@ -123,11 +123,18 @@ def _check_size(shape: tuple, camera: Camera, path: Path) -> None:
                           f"{camera.width} x {camera.height}", path)
 
 
+NOT_TRUTH = {"empty": "truth is empty, not an npz archive",
+             "pickle": "truth holds pickled objects, which are never loaded",
+             "other": "truth is not an npz archive"}
+"""What a user is told of a truth.npz that is no npz archive, by :func:`npz_kind` (numpy's
+own words were of "pickled data" and how to load it unsafely)."""
+
+
 def _load_truth(path: Path, n_frames: int) -> Truth:
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise BundleError("truth is not an npz archive", path)
+        if (why := NOT_TRUTH.get(npz_kind(path))) is not None:
+            raise BundleError(why, path)
+        with np.load(path, allow_pickle=False) as data:  # a zip: an NpzFile
             arrays = {key: data[key] for key in data.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
         if isinstance(exc, BundleError):
