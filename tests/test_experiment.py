@@ -57,7 +57,8 @@ def test_a_results_folder_holds_one_filters_runs(tmp_path, capsys):
     [plain] = run_cell(cell, tmp_path, particles=30, methods=("gpdm",))
     assert plain["filter"] == {"particles": 30, "mixture_resampling": False,
                                "mixture_floor": 0.0, "mixture_switch": 0.0,
-                               "likelihood_scale": 0.5, "lost_likelihood_scale": 1.0}
+                               "likelihood_scale": 0.5, "lost_likelihood_scale": 1.0,
+                               "relocate_share": 0.2, "relocate_search": 2000}
     assert run_cell(cell, tmp_path, particles=30, methods=("gpdm",)) == [plain]
     with pytest.raises(InputError, match="'likelihood_scale': 0.5"):
         run_cell(cell, tmp_path, particles=30, methods=("gpdm",), likelihood_scale=1.0)
@@ -77,21 +78,31 @@ def test_a_results_folder_holds_one_filters_runs(tmp_path, capsys):
     assert "another --out" in capsys.readouterr().err
 
 
-def test_a_result_written_before_tempering_is_read_as_untempered(tmp_path):
+def test_a_result_written_before_tempering_or_the_search_is_read_as_tracked(tmp_path):
     """Results of the filter before its default was tempered (with the filter key of that time,
-    or with none) are what a `--likelihood-scale 1` run would track, not today's defaults."""
+    or with none) are what an untempered run without the search would track, not today's
+    defaults; so are those tempered before the search."""
     import json
+    from dataclasses import replace
 
     from gpdmgraph.errors import InputError
-    from gpdmgraph.experiments.tracking import _cached, filter_settings
+    from gpdmgraph.experiments.tracking import UNSEARCHED, _cached, filter_settings
 
     path = tmp_path / "walking-gpdm-s0.json"
-    for recorded in ({"filter": {"particles": 30, "mixture_resampling": False,
-                                 "mixture_floor": 0.0, "mixture_switch": 0.0}}, {}):
+    old_key = {"particles": 30, "mixture_resampling": False, "mixture_floor": 0.0,
+               "mixture_switch": 0.0}
+    untempered = replace(filter_settings(30, likelihood_scale=1.0), **UNSEARCHED)
+    for recorded in ({"filter": old_key}, {}):
         path.write_text(json.dumps({"particles": 30, "mean_error_mm": 31.0, **recorded}))
-        assert _cached(path, filter_settings(30, likelihood_scale=1.0))["mean_error_mm"] == 31.0
-        with pytest.raises(InputError, match="walking-gpdm-s0.json"):
-            _cached(path, filter_settings(30))
+        assert _cached(path, untempered)["mean_error_mm"] == 31.0
+        for today in (filter_settings(30), filter_settings(30, likelihood_scale=1.0)):
+            with pytest.raises(InputError, match="walking-gpdm-s0.json"):
+                _cached(path, today)
+    tempered = {**old_key, "likelihood_scale": 0.5, "lost_likelihood_scale": 1.0}
+    path.write_text(json.dumps({"particles": 30, "mean_error_mm": 32.0, "filter": tempered}))
+    assert _cached(path, replace(filter_settings(30), **UNSEARCHED))["mean_error_mm"] == 32.0
+    with pytest.raises(InputError, match="'relocate_search': 0"):
+        _cached(path, filter_settings(30))
 
 
 def test_a_results_folder_moved_elsewhere_still_reports(tmp_path):

@@ -250,9 +250,10 @@ def test_the_compiled_kernels_are_ready_after_init_and_no_frame_compiles_more(ca
 
 
 def test_relocation_turns_and_shifts_only_its_share_of_the_roots(capture):
+    """Without the search, relocation re-proposes the roots alone."""
     settings = FilterSettings(particles=2000, ground_noise_mm=0.0, heading_noise_rad=0.0,
                               speed_noise=0.0, relocate_share=0.1, relocate_ground_mm=200.0,
-                              relocate_adaptive=False)
+                              relocate_adaptive=False, relocate_search=0)
     pf = replay_filter(capture, settings)
     pf.init()
     for _ in range(3):     # likelihood, resampling, inter-transition
@@ -291,10 +292,12 @@ def test_a_body_started_at_a_wrong_heading_is_found_again_only_with_relocation(c
     assert errors[0.05][-5:].mean() < 60.0
 
 
-def test_adaptive_relocation_leaves_a_tracked_body_alone(capture):
+@pytest.mark.parametrize("search", [0, 300])
+def test_adaptive_relocation_leaves_a_tracked_body_alone(capture, search):
     """The true poses from the true start: the likelihood never falls, so no particle is
-    relocated and the run is the one without relocation, draw for draw."""
-    runs = [replay_filter(capture, FilterSettings(particles=200, relocate_share=share)).run()
+    relocated (or searched for) and the run is the one without relocation, draw for draw."""
+    runs = [replay_filter(capture, FilterSettings(particles=200, relocate_share=share,
+                                                  relocate_search=search)).run()
             for share in (0.05, 0.0)]
     assert np.array_equal(runs[0]["error_mm"], runs[1]["error_mm"])
     assert runs[0]["error_mm"].mean() < 30.0
@@ -327,12 +330,41 @@ def test_adaptive_relocation_finds_a_body_knocked_off_its_heading(capture, seed,
     assert ends[0.05].mean() < 0.5 * ends[0.0].mean()
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_search_finds_a_body_whose_pose_and_heading_were_both_lost(capture, seed):
+    """Tracked for 3 frames, then every particle knocked 0.8 rad off its heading and 10 frames
+    back in the motion: re-proposing the root alone cannot mend the pose, so the body stays
+    lost; the search (``relocate_search``, the default 2000) scores training frames at new
+    roots on the frame just seen, and its particles take the weight and track the last
+    frames."""
+    ends = {}
+    for search in (0, FilterSettings().relocate_search):
+        pf = replay_filter(capture, FilterSettings(particles=500, relocate_search=search), seed)
+        pf.init()
+        for _ in range(3):
+            pf.step()
+        pf._state["heading"] = pf._state["heading"] + 0.8   # the knock (no public setter)
+        pf._state["z"] = pf._state["z"] - 10.0
+        pf._map()
+        while not pf.done:
+            pf.step()
+        errors = np.array([np.linalg.norm(r.estimate_markers - m, axis=1).mean()
+                           for r, m in zip(pf.records, pf.truth_markers, strict=True)])
+        ends[search] = errors[-5:].mean()
+    assert ends[0] > 70.0
+    assert ends[FilterSettings().relocate_search] < 30.0
+    with pytest.raises(ValueError, match="relocate_search"):
+        replay_filter(capture, FilterSettings(relocate_search=-1))
+
+
 def test_settings_of_older_run_files_read_back_as_they_were_tracked():
-    """A run file from before relocation, or from when its share was constant, does not gain
-    today's defaults; today's settings survive the round trip."""
+    """A run file from before relocation, from when its share was constant, or from before the
+    search does not gain today's defaults; today's settings survive the round trip."""
     assert FilterSettings.from_dict({"particles": 300}).relocate_share == 0.0
     constant = FilterSettings.from_dict({"relocate_share": 0.05})
     assert (constant.relocate_share, constant.relocate_adaptive) == (0.05, False)
+    before_search = FilterSettings.from_dict({"relocate_share": 0.05, "relocate_adaptive": True})
+    assert (before_search.relocate_share, before_search.relocate_search) == (0.05, 0)
     assert FilterSettings.from_dict(FilterSettings().to_dict()) == FilterSettings()
 
 

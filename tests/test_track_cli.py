@@ -68,17 +68,20 @@ def test_root_settings_reach_the_run_file_and_bad_ones_exit_2(bundle, tmp_path, 
     out = tmp_path / "still"
     assert main(["track", str(bundle), "--method", "truth", "--particles", "50",
                  "--speed-noise", "0", "--speed-spread", "0", "--ground-noise", "4",
-                 "--relocate-share", "0.2", "--relocate-always", "--no-height-calibration",
-                 "--out", str(out)]) == 0
+                 "--relocate-share", "0.3", "--relocate-search", "40", "--relocate-always",
+                 "--no-height-calibration", "--out", str(out)]) == 0
     run = TrackingRun.load(str(out) + ".run.npz")
     settings = FilterSettings.from_dict(run.header["settings"])
     assert (settings.speed_noise, settings.init_speed_spread, settings.ground_noise_mm,
-            settings.relocate_share, settings.relocate_adaptive,
-            settings.calibrate_height) == (0.0, 0.0, 4.0, 0.2, False, False)
+            settings.relocate_share, settings.relocate_search, settings.relocate_adaptive,
+            settings.calibrate_height) == (0.0, 0.0, 4.0, 0.3, 40, False, False)
     capsys.readouterr()
     assert main(["track", str(bundle), "--method", "truth", "--relocate-share", "1.5",
                  "--out", str(tmp_path / "bad")]) == 2
     assert "--relocate-share" in capsys.readouterr().err
+    assert main(["track", str(bundle), "--method", "truth", "--relocate-search", "-5",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "--relocate-search" in capsys.readouterr().err
     assert main(["track", str(bundle), "--method", "truth", "--speed-noise", "-1",
                  "--out", str(tmp_path / "bad")]) == 2
     assert "--speed-noise" in capsys.readouterr().err

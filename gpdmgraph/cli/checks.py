@@ -74,6 +74,7 @@ RULES: dict[str, Callable[[Any, str], Any]] = {
     "speed_reversion": Number(0.0, 1.0),
     "ground_noise": Number(0.0, 1000.0),
     "relocate_share": Number(0.0, 1.0),
+    "relocate_search": Integer(0, 1_000_000),
     "mixture_floor": Number(0.0, 1.0),
     "mixture_switch": Number(0.0, 1.0),
     "likelihood_scale": Number(0.0, 10.0, low_open=True),

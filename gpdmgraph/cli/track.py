@@ -55,12 +55,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         metavar="MM", help="per-frame diffusion of each particle's position on "
                                            f"the ground (default {defaults.ground_noise_mm} mm)")
     parser.add_argument("--relocate-share", type=float, default=defaults.relocate_share,
-                        metavar="S", help="largest share of the particles whose root is "
-                                          "re-proposed each frame while the likelihood says "
-                                          "the body is lost (heading turned at random, ground "
-                                          f"moved {defaults.relocate_ground_mm:.0f} mm), so a "
-                                          "body lost at a wrong heading is found again "
+                        metavar="S", help="largest share of the particles relocated each frame "
+                                          "while the likelihood says the body is lost, so a "
+                                          "body lost at a wrong pose or heading is found again "
                                           f"(default {defaults.relocate_share}; 0: off)")
+    parser.add_argument("--relocate-search", type=int, default=defaults.relocate_search,
+                        metavar="N", help="a relocated particle takes one of N candidates "
+                                          "(training poses at headings drawn on the whole "
+                                          "circle, within "
+                                          f"{defaults.relocate_ground_mm:.0f} mm of the "
+                                          "estimate) drawn by their likelihood in the frame "
+                                          f"just seen (default {defaults.relocate_search}; 0: "
+                                          "keep the particle's pose and re-propose its root "
+                                          "alone)")
     parser.add_argument("--relocate-always", action="store_true",
                         help="relocate that share every frame, also while the body is tracked")
     parser.add_argument("--mixture", action="store_true",
@@ -118,6 +125,7 @@ def run(args: argparse.Namespace) -> dict:
                               speed_reversion=args.speed_reversion,
                               ground_noise_mm=args.ground_noise,
                               relocate_share=args.relocate_share,
+                              relocate_search=args.relocate_search,
                               relocate_adaptive=not args.relocate_always,
                               mixture_resampling=args.mixture,
                               mixture_floor=args.mixture_floor,

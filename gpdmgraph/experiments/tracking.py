@@ -102,21 +102,27 @@ def filter_settings(particles: int = 1000, mixture: tuple[float, float] | None =
 UNTEMPERED = {"likelihood_scale": 1.0, "lost_likelihood_scale": 1.0}
 """What results written before the filter was tempered were tracked with."""
 
+UNSEARCHED = {"relocate_share": 0.05, "relocate_search": 0}
+"""What results written before the relocation searched for the pose were tracked with."""
+
 
 def _filter_key(settings: FilterSettings) -> dict[str, Any]:
     """What a result records of the filter it was tracked with (and a cached one must match)."""
     return {"particles": settings.particles, "mixture_resampling": settings.mixture_resampling,
             "mixture_floor": settings.mixture_floor, "mixture_switch": settings.mixture_switch,
             "likelihood_scale": settings.likelihood_scale,
-            "lost_likelihood_scale": settings.lost_likelihood_scale}
+            "lost_likelihood_scale": settings.lost_likelihood_scale,
+            "relocate_share": settings.relocate_share,
+            "relocate_search": settings.relocate_search}
 
 
 def recorded_filter(result: dict[str, Any]) -> dict[str, Any]:
     """The filter a result was tracked with, as :func:`filter_settings` fields (results written
     before the key existed were tracked with the then default filter at their particle count,
-    untempered)."""
-    old_default = _filter_key(FilterSettings(particles=result["particles"], **UNTEMPERED))
-    return {**UNTEMPERED, **result.get("filter", old_default)}
+    untempered; those written before the search, with the root's relocation alone)."""
+    old_default = _filter_key(FilterSettings(particles=result["particles"], **UNTEMPERED,
+                                             **UNSEARCHED))
+    return {**UNTEMPERED, **UNSEARCHED, **result.get("filter", old_default)}
 
 
 def _model_key(jump_floor: float) -> dict[str, Any]:

@@ -52,3 +52,7 @@ class DynamicsModel(Protocol):
 
     def decode(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Pose vectors (P, D): the mean of each particle's space's latent-to-pose mapping."""
+
+    def training_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every training frame's space (N,) and latent point (N, d): where the filter's
+        search for a lost body looks (``FilterSettings.relocate_search``)."""

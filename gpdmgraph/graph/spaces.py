@@ -191,6 +191,10 @@ class LatentSpaces:
         """(N, D) every training frame, in training order."""
         return np.vstack([g.Y_ for g in self.gpdms])
 
+    def training_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) space and (N, d) latent point of every training frame, in training order."""
+        return self._space_of.copy(), self._Z.copy()
+
     def reconstruction(self) -> np.ndarray:
         """(N, D) the mean-prediction reconstruction (Eq. 10) of every training frame."""
         return np.vstack([g.reconstruct() for g in self.gpdms])

@@ -140,6 +140,8 @@ class ParticleFilter:
             raise ValueError("likelihood_scale and lost_likelihood_scale must be above 0")
         if not (0.0 <= settings.relocate_share <= 1.0 and settings.relocate_ground_mm >= 0.0):
             raise ValueError("relocate_share must lie in [0, 1] and relocate_ground_mm be >= 0")
+        if settings.relocate_search < 0:
+            raise ValueError("relocate_search must be >= 0 (0: no search)")
         if not 0.0 <= settings.speed_reversion <= 1.0:
             raise ValueError("speed_reversion must lie in [0, 1]")
         if not (0.0 <= settings.mixture_floor <= 1.0 and settings.mixture_within >= 0.0
@@ -174,6 +176,8 @@ class ParticleFilter:
         self._observer: ThreadPoolExecutor | None = None
         self._blas: ThreadpoolController | None = None
         self._closed = False
+        self._frames_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._observed: Observation | None = None
         self.height_offset = 0.0
         """mm added to every decoded pose's root height (``calibrate_height``, set by init)."""
 
@@ -217,6 +221,7 @@ class ParticleFilter:
         if s.calibrate_height:
             self.height_offset = self._height_offset(marks)
             self._map()
+        self._frames_cache = None
         self.records = []
         self.cpu_seconds[:] = 0.0
         self.frame = 0
@@ -417,6 +422,7 @@ class ParticleFilter:
             self._resample(layer_ll)
             self._jitter()
         log_prior = np.log(np.maximum(st["weights"], 1e-300))
+        self._observed = observation
         self._frame_ll = self._log_likelihood(observation)
         log_w = log_prior + self._frame_ll
         # The weights sum to 1, so this is the log of the likelihood's mean under them (the
@@ -502,20 +508,56 @@ class ParticleFilter:
 
     def _intra_transition(self) -> None:
         s, st = self.settings, self._state
-        st["z"] = np.asarray(self.model.intra_transition(st["space"], st["z"], self.rng), float)
         n = len(st["heading"])
+        searched = self._relocate_now > 0.0 and s.relocate_search > 0
+        if searched:
+            self._search(np.flatnonzero(self.rng.random(n) < self._relocate_now))
+        st["z"] = np.asarray(self.model.intra_transition(st["space"], st["z"], self.rng), float)
         st["log_speed"] = ((1.0 - s.speed_reversion) * st["log_speed"]
                            + self.rng.normal(0.0, s.speed_noise, n))
         st["ground"], st["heading"] = move_roots(st["poses"], st["ground"], st["heading"],
                                                  self.spec.fps, np.exp(st["log_speed"]))
         st["ground"] = st["ground"] + self.rng.normal(0.0, s.ground_noise_mm, (n, 2))
         st["heading"] = st["heading"] + self.rng.normal(0.0, s.heading_noise_rad, n)
-        if self._relocate_now > 0.0:
+        if self._relocate_now > 0.0 and not searched:
             relocate = self.rng.random(n) < self._relocate_now
             k = int(relocate.sum())
             st["heading"][relocate] += self.rng.uniform(-s.relocate_heading_rad,
                                                          s.relocate_heading_rad, k)
             st["ground"][relocate] += self.rng.normal(0.0, s.relocate_ground_mm, (k, 2))
+
+    def _search(self, chosen: np.ndarray) -> None:
+        """Give the particles ``chosen`` poses and roots searched for in the frame just
+        observed (``FilterSettings.relocate_search``): random training frames at roots around
+        the estimate's, scored by the likelihood, each chosen particle drawn from them."""
+        if len(chosen) == 0:
+            return
+        s, st, p = self.settings, self._state, self._pending
+        space, z, poses = self._training_frames()
+        m = int(s.relocate_search)
+        frame = self.rng.integers(len(space), size=m)
+        heading = p["heading"] + self.rng.uniform(-s.relocate_heading_rad,
+                                                  s.relocate_heading_rad, m)
+        ground = p["ground"] + self.rng.normal(0.0, s.relocate_ground_mm, (m, 2))
+        markers = self.spec.markers(poses[frame], ground, heading)
+        ll = self._likelihood_temperature() * log_likelihood(
+            markers, self._observed, self.camera, self.body, s.likelihood)
+        pick = self.rng.choice(m, size=len(chosen), p=normalise_log_weights(ll))
+        st["space"][chosen] = space[frame[pick]]
+        st["z"][chosen] = z[frame[pick]]
+        st["poses"][chosen] = poses[frame[pick]]
+        st["heading"][chosen] = heading[pick]
+        st["ground"][chosen] = ground[pick]
+
+    def _training_frames(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The model's training frames: spaces (N,), latent points (N, d) and decoded poses
+        (N, D) with the filter's height offset (cached: they do not change)."""
+        if self._frames_cache is None:
+            space, z = self.model.training_points()
+            poses = np.asarray(self.model.decode(space, z), dtype=float)
+            poses[:, self.spec.dim - len(ROOT_TERMS)] += self.height_offset
+            self._frames_cache = (np.asarray(space, dtype=np.int64), np.asarray(z, float), poses)
+        return self._frames_cache
 
     def _mapping(self) -> None:
         self._map()

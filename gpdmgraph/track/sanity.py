@@ -47,3 +47,8 @@ class TruthReplay:
     def decode(self, space: np.ndarray, z: np.ndarray) -> np.ndarray:
         index = np.clip(np.rint(z[:, 0]).astype(np.int64), 0, len(self.poses) - 1)
         return self.poses[index]
+
+    def training_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The capture's frames: one space, z = t for every frame t."""
+        n = len(self.poses)
+        return np.zeros(n, dtype=np.int64), np.arange(n, dtype=float)[:, None]

@@ -27,14 +27,16 @@ class FilterSettings:
     position (x and z), on top of the move by the decoded velocity."""
     heading_noise_rad: float = 0.01
     """Standard deviation (rad) of the per-frame diffusion of each particle's heading."""
-    relocate_share: float = 0.05
-    """Share of the particles whose root is also re-proposed each frame: the heading turned by
-    an angle drawn uniformly within ``relocate_heading_rad`` (the whole circle), the ground
-    shifted by ``relocate_ground_mm``. The root's motion is then a mixture of the decoded
-    motion and a relocation, so a body whose turn the model cannot decode (gesture v2's spin,
-    whose poses lie 50-120 mm from every training pose) is found again once its poses are back
-    in the model, instead of being lost for good at a wrong heading. 0 turns it off. With
-    ``relocate_adaptive`` this is the largest share, reached only while the body looks lost."""
+    relocate_share: float = 0.2
+    """Share of the particles that are relocated each frame: their pose and root searched for
+    again in the frame just seen (``relocate_search``), or with no search their root alone
+    re-proposed (the heading turned by an angle drawn uniformly within
+    ``relocate_heading_rad``, the whole circle, the ground shifted by ``relocate_ground_mm``).
+    So a body whose turn the model cannot decode (gesture v2's spin, whose poses lie 50-120 mm
+    from every training pose) is found again once its poses are back in the model, instead of
+    being lost for good at a wrong heading. 0 turns it off. With ``relocate_adaptive`` this is
+    the largest share, reached only while the body looks lost. 0.2 with the search; the root
+    alone was relocated with 0.05 before the search existed."""
     relocate_adaptive: bool = True
     """Relocate only while the particles' mean likelihood falls short of its recent best, as
     augmented Monte Carlo localisation does (Thrun, Burgard and Fox, Probabilistic Robotics,
@@ -46,6 +48,19 @@ class FilterSettings:
     relocate_margin: float = 2.0
     """Log-likelihood units by which the fast average must fall below the slow one before any
     particle is relocated (frame-to-frame swings of a tracked body are about 1)."""
+    relocate_search: int = 2000
+    """When above 0, a relocated particle's pose is searched for as well as its root: this many
+    candidates (training frames of every space drawn at random, each at a heading turned
+    within ``relocate_heading_rad`` of the estimate's and on the ground within
+    ``relocate_ground_mm`` of it) are scored by the likelihood of the frame just observed, and
+    each relocated particle takes one of them, drawn by that likelihood, before moving on with
+    the dynamics (a data-driven proposal while lost, as in a kidnapped robot's recovery). A
+    body lost by the particles is lost in pose as well as in root (after gesture's spin, at
+    poses of another phase and headings 2-3 rad off), and a root re-proposed for a pose that
+    is wrong finds no fit. 0: a relocated particle keeps its own pose and only its root is
+    re-proposed (the filter before 2026-12-25). Walking and jogging are never found lost, so
+    they track as without it, to the bit; on gesture it is the largest change measured
+    (README, Tracking). A lost frame scores ``relocate_search`` poses more."""
     relocate_heading_rad: float = np.pi
     """Half-width (rad) of the uniform turn of a relocated particle's heading."""
     relocate_ground_mm: float = 200.0
@@ -166,6 +181,8 @@ class FilterSettings:
         # defaults.
         values.setdefault("relocate_share", 0.0)
         values.setdefault("relocate_adaptive", False)
+        # Runs written before the search relocated the root alone.
+        values.setdefault("relocate_search", 0)
         # Runs written before tempering was a default weighed by the untempered likelihood.
         values.setdefault("likelihood_scale", 1.0)
         for key, kind in (("likelihood", LikelihoodSettings), ("observe", ObserveSettings)):
