@@ -224,9 +224,15 @@ def _check_frames(data_dir: Path, names: list[str], frames: str | None, fps: flo
     under the field the user filled (``mocap``, ``frames``), not a failed job's line."""
     for name in names:
         try:
-            motion = pipeline.load(data_dir, name, fps)
+            motion = pipeline.load(data_dir, name, None)
         except InputError as exc:
             raise JobParamError([("mocap", web_words(str(exc), data_dir))]) from None
+        try:  # a rate that does not divide the take's is the fps field's error, not mocap's
+            motion = motion.resample(fps)
+        except InputError:
+            raise JobParamError([("fps", f"{fps:g} fps does not divide {name}'s {motion.fps:g} "
+                                         f"fps; choose one that does (e.g. {motion.fps / 2:g} "
+                                         f"or {motion.fps / 4:g})")]) from None
         if not frames:
             continue
         try:

@@ -17,11 +17,13 @@ from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.motion import parse_frames
 
 
-def load(data_dir: Path, mocap: str, fps: float) -> Motion:
-    """A bundled motion by short name, or a mocap file inside the data folder, at ``fps``."""
+def load(data_dir: Path, mocap: str, fps: float | None) -> Motion:
+    """A bundled motion by short name, or a mocap file inside the data folder, at ``fps`` (at
+    its own rate when None)."""
     if mocap in datasets.names():
         return datasets.load(mocap, fps=fps)
-    return load_motion(inside(data_dir, mocap)).resample(fps)
+    motion = load_motion(inside(data_dir, mocap))
+    return motion if fps is None else motion.resample(fps)
 
 
 def frames_of(motion: Motion, frames: str | None) -> Motion:

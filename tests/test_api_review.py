@@ -97,6 +97,18 @@ def test_a_422_echoes_a_long_input_cut_short(client) -> None:
     assert error["input"] == ["a"] * 20 + ["… 980 more items"]
 
 
+@pytest.mark.parametrize("kind, params, take", [("render", {"mocap": "07_05"}, "07_05"),
+                                                ("train", {"mocap": ["07_01", "07_02"]}, "07_01")])
+def test_a_frame_rate_that_does_not_divide_the_takes_is_the_fps_fields_error(
+        client, kind, params, take) -> None:
+    error = _refused(client, kind, {**params, "fps": 50})
+    # it was under mocap, in the library's words with the bundled file's absolute path:
+    # ".../gpdmgraph/datasets/cmu/07_05.amc: cannot resample 120 fps to 50 fps: ..."
+    assert error == {"loc": ["body", "params", "fps"], "type": "value_error",
+                     "msg": f"50 fps does not divide {take}'s 120 fps; choose one that does "
+                            "(e.g. 60 or 30)"}
+
+
 def test_an_upload_keeps_its_own_larger_limit(client) -> None:
     answer = client.post("/api/uploads?dest=u", files={"file": ("a.mp4", b"x" * 2_000_000)})
     assert (answer.status_code, answer.json()) == (201, {"path": "u/a.mp4", "bytes": 2_000_000})
