@@ -6,7 +6,9 @@ step-through shows them under the stage's name.
 * resampling: the ESS before and after, and how many distinct particles survived;
 * inter_transition: how many particles changed space, from which to which, and how many
   of them went on through a link at their space's end rather than by a candidate's jump;
-* intra_transition: how far the particles moved in latent space and on the ground;
+* intra_transition: how far the particles moved in latent space and on the ground, and how
+  many were relocated because the body looked lost (searched for in the frame just seen, or
+  their root alone re-proposed);
 * mapping: the spread of the decoded poses (RMS distance of the particles' markers from their
   mean pose);
 * a whole frame at once (:func:`explain_frame`): the stages run, the frame's ESS and jumps.
@@ -37,11 +39,13 @@ class StageExplanation:
     """Indices of the particles that changed space (inter-transition)."""
 
 
-def explain_stage(stage: str, before, after, at_end: np.ndarray | None = None
-                  ) -> StageExplanation:
+def explain_stage(stage: str, before, after, at_end: np.ndarray | None = None,
+                  relocated: np.ndarray | None = None, search: int = 0) -> StageExplanation:
     """The explanation of ``stage`` turning the particles ``before`` into ``after``;
     ``at_end`` (P,) marks the particles that were at their space's last frame before an
-    inter-transition (they go on through a link), when the model can say."""
+    inter-transition (they go on through a link), when the model can say; ``relocated`` are
+    the indices of the particles an intra-transition relocated, ``search`` the candidates
+    their poses were searched among (0: their root alone was re-proposed)."""
     out = StageExplanation(stage)
     p = len(after.weights)
     if stage == "likelihood":
@@ -86,6 +90,13 @@ def explain_stage(stage: str, before, after, at_end: np.ndarray | None = None
         out.lines = [f"each space's dynamics moved the particles by {np.median(dz):.3f} latent "
                      f"units (median; at most {np.max(dz):.3f})",
                      f"their roots moved {np.mean(dg):.0f} mm on the ground (mean)"]
+        if relocated is not None and len(relocated):
+            out.numbers["relocated"] = float(len(relocated))
+            how = (f"each given one of {search} training poses at new roots, drawn by how "
+                   "well it fits the frame just seen" if search > 0
+                   else "each given a new heading and ground position")
+            out.lines.append(f"the body looked lost: {len(relocated)} of {p} particles were "
+                             f"relocated, {how}")
     elif stage == "mapping":
         markers = np.asarray(after.markers, dtype=np.float64)
         w = np.asarray(after.weights, dtype=np.float64)

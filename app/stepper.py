@@ -139,7 +139,9 @@ class LiveStepper:
             at_end = self._at_space_end(before)
             result = self.filter.step_stage()
             state = result.state
-            explanation = explain_stage(result.stage, before, state, at_end)
+            relocated = self.filter.relocated if result.stage == "intra_transition" else None
+            explanation = explain_stage(result.stage, before, state, at_end, relocated,
+                                        self.filter.settings.relocate_search)
             self.last = self._info(result.frame, result.stage, result.seconds, state,
                                    explanation)
             self.state = state

@@ -61,6 +61,16 @@ def test_intra_transition_and_mapping_measure_moves_and_spread() -> None:
     assert e.numbers["latent_median"] == pytest.approx(0.25)
     assert e.numbers["latent_max"] == pytest.approx(0.5)
     assert e.numbers["ground_mean_mm"] == pytest.approx(25.0)
+    assert "relocated" not in e.numbers and len(e.lines) == 2
+    lost = explain_stage("intra_transition", before, after, relocated=np.array([1]),
+                         search=2000)
+    assert lost.numbers["relocated"] == 1.0
+    assert lost.lines[2] == ("the body looked lost: 1 of 2 particles were relocated, each "
+                             "given one of 2000 training poses at new roots, drawn by how "
+                             "well it fits the frame just seen")
+    root_only = explain_stage("intra_transition", before, after, relocated=np.array([0, 1]))
+    assert root_only.lines[2].endswith("2 of 2 particles were relocated, each given a new "
+                                       "heading and ground position")
     markers = np.zeros((2, 15, 3))
     markers[0, :, 0] = 10.0
     markers[1, :, 0] = -10.0

@@ -346,11 +346,15 @@ def test_the_search_finds_a_body_whose_pose_and_heading_were_both_lost(capture, 
         pf._state["heading"] = pf._state["heading"] + 0.8   # the knock (no public setter)
         pf._state["z"] = pf._state["z"] - 10.0
         pf._map()
+        relocated = []
         while not pf.done:
             pf.step()
+            relocated.append(len(pf.relocated))
         errors = np.array([np.linalg.norm(r.estimate_markers - m, axis=1).mean()
                            for r, m in zip(pf.records, pf.truth_markers, strict=True)])
         ends[search] = errors[-5:].mean()
+        # the knock is seen as a loss: some particles are relocated, at most the largest share
+        assert 0 < max(relocated) <= 0.3 * 500
     assert ends[0] > 70.0
     assert ends[FilterSettings().relocate_search] < 30.0
     with pytest.raises(ValueError, match="relocate_search"):

@@ -176,6 +176,9 @@ class ParticleFilter:
         self._observer: ThreadPoolExecutor | None = None
         self._blas: ThreadpoolController | None = None
         self._closed = False
+        self.relocated = np.zeros(0, dtype=np.int64)
+        """Indices of the particles the last intra-transition relocated (the body looked
+        lost): given a searched pose and root (``relocate_search``), or a new root alone."""
         self._frames_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._observed: Observation | None = None
         self.height_offset = 0.0
@@ -510,8 +513,10 @@ class ParticleFilter:
         s, st = self.settings, self._state
         n = len(st["heading"])
         searched = self._relocate_now > 0.0 and s.relocate_search > 0
+        self.relocated = np.zeros(0, dtype=np.int64)
         if searched:
-            self._search(np.flatnonzero(self.rng.random(n) < self._relocate_now))
+            self.relocated = np.flatnonzero(self.rng.random(n) < self._relocate_now)
+            self._search(self.relocated)
         st["z"] = np.asarray(self.model.intra_transition(st["space"], st["z"], self.rng), float)
         st["log_speed"] = ((1.0 - s.speed_reversion) * st["log_speed"]
                            + self.rng.normal(0.0, s.speed_noise, n))
@@ -521,6 +526,7 @@ class ParticleFilter:
         st["heading"] = st["heading"] + self.rng.normal(0.0, s.heading_noise_rad, n)
         if self._relocate_now > 0.0 and not searched:
             relocate = self.rng.random(n) < self._relocate_now
+            self.relocated = np.flatnonzero(relocate)
             k = int(relocate.sum())
             st["heading"][relocate] += self.rng.uniform(-s.relocate_heading_rad,
                                                          s.relocate_heading_rad, k)
