@@ -4,10 +4,10 @@
         [--candidates 2000] [--relocated 200] [--repeats 20]
 
 ``RESULTS`` is a ``gpdmgraph experiment tracking --out RESULTS`` folder. Cell 0's render is
-tracked for a few frames with its saved model and the default filter, then the search for
+tracked for 10 frames with its saved model and the default filter, then the search for
 ``--relocated`` particles among ``--candidates`` training frames is timed on its own (wall ms,
-median and least of ``--repeats``), beside the wall ms of each of the last frame's five stages.
-One core, as the filter runs (BLAS on one thread).
+median and least of ``--repeats``), beside the median wall ms of the five stages over frames
+2-9. One core, as the filter runs (BLAS on one thread).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def main() -> None:
             ParticleFilter(model, bundle, bundle.camera, settings=settings,
                            rng=np.random.default_rng(0)) as pf:
         pf.init()
-        for _ in range(3):
+        for _ in range(10):
             pf.step()
         for _ in range(STAGES.index("intra_transition")):   # up to the stage that searches
             pf.step_stage()
@@ -57,11 +57,11 @@ def main() -> None:
                 start = time.perf_counter()
                 pf._search(chosen)
                 seconds.append(time.perf_counter() - start)
-        stages = pf.records[-1].stage_seconds
+        stages = np.median([r.stage_seconds for r in pf.records[2:]], axis=0)
     ms = 1e3 * np.asarray(seconds)
     print(f"search of {args.candidates} candidates for {len(chosen)} particles: median "
           f"{np.median(ms):.1f} ms, least {ms.min():.1f} ms")
-    print("the last frame's stages (ms): " + ", ".join(
+    print("a frame's stages (ms, median of frames 2-9): " + ", ".join(
         f"{name} {1e3 * t:.1f}" for name, t in zip(STAGES, stages, strict=True))
         + f"; total {1e3 * stages.sum():.1f}")
 
