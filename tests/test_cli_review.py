@@ -79,6 +79,30 @@ def test_serve_starts_nothing_on_a_file_that_is_not_a_run(not_a_run: Path,
                                 "written by 'gpdmgraph track', with NAME.run.json beside it)")
 
 
+NOT_RUNS = {  # what a user may give as a run, and what they are told
+    "a folder": (None, "is a folder, not a run file (a run is NAME.run.npz"),
+    "an empty file": (b"", "run file is empty (a run is NAME.run.npz"),
+    "a text file": (b"frame,error\n1,20\n", "not a run file: not an npz archive"),
+    "a pickle": (b"\x80\x04K\x01.", "not a run file: it holds pickled objects"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NOT_RUNS))
+def test_evaluate_says_what_a_file_that_is_no_run_is(case: str, tmp_path: Path) -> None:
+    """Before, a folder was read as FOLDER.run.npz ("run file does not exist", a file never
+    named), and a text file "truncated or corrupt (it holds pickled objects ...)"."""
+    content, says = NOT_RUNS[case]
+    path = tmp_path / ("runs" if content is None else "walk.run.npz")
+    if content is None:
+        path.mkdir()
+    else:
+        path.write_bytes(content)
+    status, err = _run(["evaluate", str(path)])
+    assert status == 2, (status, err)
+    assert err.strip().startswith(f"gpdmgraph evaluate: error: {path}: {says}"), err
+    assert "truncated" not in err and len(err.strip().splitlines()) == 1
+
+
 def test_serve_starts_nothing_on_a_damaged_run(tmp_path: Path) -> None:
     run = tmp_path / "walk.run.npz"
     run.write_bytes(b"PK\x03\x04 not a whole zip")

@@ -10,7 +10,7 @@ from gpdmgraph import datasets
 from gpdmgraph.errors import InputError
 from gpdmgraph.motion import Motion, load_motion
 from gpdmgraph.motion.motion import parse_frames
-from gpdmgraph.track.run import TrackingRun, run_paths
+from gpdmgraph.track.run import RUN_FILE, TrackingRun, run_paths
 
 
 def add_mocap_options(parser: argparse.ArgumentParser, fps_default: float | None) -> None:
@@ -57,7 +57,7 @@ def load_run_file(arg: str) -> tuple[Path, TrackingRun]:
     not a run, rather than a file of another name that does not exist."""
     path = Path(arg)
     npz, _ = run_paths(path)
-    if not npz.is_file() and path.is_file():
-        raise InputError("is not a run file (a run is NAME.run.npz, written by 'gpdmgraph "
-                         "track', with NAME.run.json beside it)", path)
+    if not npz.is_file() and (path.is_file() or path.is_dir()):
+        what = "a folder, not a run file" if path.is_dir() else "not a run file"
+        raise InputError(f"is {what} ({RUN_FILE})", path)
     return npz, TrackingRun.load(npz)

@@ -38,6 +38,7 @@ from gpdmgraph.validate import (
     check_text,
     dumps_strict,
     loads_strict,
+    npz_kind,
 )
 
 FORMAT = "gpdmgraph-run"
@@ -51,6 +52,19 @@ HEADER_KEYS = ("format", "version", "method", "settings", "seed", "bundle", "mod
 PATH_KEYS = ("bundle", "model")
 RELATIVE_TO_RUN = "run-file"
 """``header["paths"]`` of files whose ``bundle`` and ``model`` are relative to the run file."""
+
+
+RUN_FILE = ("a run is NAME.run.npz, written by 'gpdmgraph track', with NAME.run.json beside "
+            "it")
+NOT_A_RUN = {
+    "folder": f"is a folder, not a run file ({RUN_FILE})",
+    "missing": "run file does not exist",
+    "empty": f"run file is empty ({RUN_FILE})",
+    "pickle": "not a run file: it holds pickled objects, which are never loaded",
+    "other": f"not a run file: not an npz archive ({RUN_FILE})",
+}
+"""What a user is told of a path read as a run file, by :func:`~gpdmgraph.validate.npz_kind`
+(numpy reads a file that is no npz archive as a pickle and would speak of pickled data)."""
 
 
 def run_paths(path: str | Path) -> tuple[Path, Path]:
@@ -160,8 +174,9 @@ class TrackingRun:
     def load(cls, path: str | Path) -> TrackingRun:
         """Read a run by either of its file names; a bad file raises :class:`RunFileError`."""
         npz, _ = run_paths(path)
-        if not npz.is_file():
-            raise RunFileError("run file does not exist", npz)
+        kind = npz_kind(npz)
+        if kind != "npz":
+            raise RunFileError(NOT_A_RUN[kind], npz)
         try:
             with np.load(npz, allow_pickle=False) as data:
                 if "header" not in data.files:
@@ -171,9 +186,7 @@ class TrackingRun:
         except RunFileError:
             raise
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-            reason = "it holds pickled objects, which are never loaded" if "pickle" in str(exc) \
-                else str(exc)
-            raise RunFileError(f"run file is truncated or corrupt ({reason})", npz) from None
+            raise RunFileError(f"run file is truncated or corrupt ({exc})", npz) from None
         _validate(header, arrays, npz)
         return cls(_paths_resolved_from(header, npz.parent), arrays)
 
