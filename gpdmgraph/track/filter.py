@@ -13,7 +13,8 @@ paper's five steps:
 4. **intra_transition**: each space's latent dynamics; the root moves by the pose's decoded
    velocity terms (forward, sideways mm/s, heading rate rad/s), the ground step times the
    particle's speed scale (a random walk in log space, optionally returning towards 1), plus
-   Gaussian diffusion;
+   Gaussian diffusion; while the likelihood says the body is lost, a share of the particles is
+   first relocated (a pose and root searched for in the frame just seen, ``relocate_search``);
 5. **mapping**: decode the latent particles to pose particles and their 15 markers.
 
 The five steps can be run one at a time (``step_stage``, the app's step-through mode), a frame
