@@ -28,7 +28,7 @@ CONVERTED = (".avi", ".mov")
 """Video suffixes an upload converts to .mp4."""
 MAX_FRAMES = 100_000
 """Most frames converted (about 28 minutes at 60 fps): a bound on the time a job takes."""
-BY_HAND = "convert it yourself, e.g. ffmpeg -i {name} -c:v mpeg4 -q:v 2 {stem}.mp4"
+BY_HAND = "convert it yourself, e.g. ffmpeg -i {name} -c:v mpeg4 -q:v 2 {out}"
 PROGRESS_EVERY = 10
 """Frames between two progress reports (and two looks at a cancel)."""
 
@@ -42,7 +42,9 @@ class ConvertError(InputError):
     """A video that cannot be converted (the message names the file and says why)."""
 
     def __init__(self, name: str, why: str):
-        super().__init__(f"{name}: {why}; " + BY_HAND.format(name=name, stem=Path(name).stem))
+        stem, mp4 = Path(name).stem, Path(name).suffix.lower() == ".mp4"
+        out = f"{stem}-mpeg4.mp4" if mp4 else f"{stem}.mp4"  # never the file it reads
+        super().__init__(f"{name}: {why}; " + BY_HAND.format(name=name, out=out))
 
 
 def _frame_count(path: Path, total: int, progress: Progress | None) -> tuple[int, float]:

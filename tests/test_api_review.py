@@ -8,11 +8,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 from app_fixtures import HOST, PORT, make_state
 from fastapi.testclient import TestClient
 
-from app.api import create_app
+from app.api import MAX_BODY_BYTES, create_app
 
 
 @pytest.fixture()
@@ -109,9 +111,17 @@ def test_a_frame_rate_that_does_not_divide_the_takes_is_the_fps_fields_error(
                             "(e.g. 60 or 30)"}
 
 
-def test_an_upload_keeps_its_own_larger_limit(client) -> None:
-    answer = client.post("/api/uploads?dest=u", files={"file": ("a.mp4", b"x" * 2_000_000)})
-    assert (answer.status_code, answer.json()) == (201, {"path": "u/a.mp4", "bytes": 2_000_000})
+def test_an_upload_keeps_its_own_larger_limit(client, tmp_path) -> None:
+    video = tmp_path / "a.mp4"  # noise: 60 frames of it are 1.4 MB as mp4v
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, (320, 240))
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        writer.write(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8))
+    writer.release()
+    size = video.stat().st_size
+    assert size > MAX_BODY_BYTES  # over the limit of every other request
+    answer = client.post("/api/uploads?dest=u", files={"file": ("a.mp4", video.read_bytes())})
+    assert (answer.status_code, answer.json()) == (201, {"path": "u/a.mp4", "bytes": size})
 
 
 def test_a_take_named_twice_starts_no_training(client) -> None:

@@ -247,8 +247,9 @@ def test_no_upload_or_job_replaces_the_annotation_database(client, data):
         job = client.post("/api/jobs", json={"kind": "train", "params": {
             "mocap": ["07_01"], "out": out, "overwrite": True}})
         assert job.status_code in (409, 422), job.text
+    camera = (data / BUNDLE_ID / "camera.json").read_bytes()
     upload = client.post("/api/uploads", params={"dest": ".", "kind": "camera"},
-                         files={"file": ("x.sqlite.json", b"{}")})
+                         files={"file": ("x.sqlite.json", camera)})
     assert upload.status_code == 201  # a new file of a name that only looks alike is fine
     assert (data / "annotations.sqlite").read_bytes() == before
     assert client.get(f"/api/annotations/{item['id']}").status_code == 200

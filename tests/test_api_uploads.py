@@ -11,6 +11,7 @@ These run against a real server (uvicorn and viser on free ports) over HTTP."""
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections.abc import Iterator
@@ -34,6 +35,7 @@ from app.job_kinds import CONVERT_SHARE, job_kinds
 from app.jobs import JobKind, JobManager
 from app.runs import Registry
 from app.store import AnnotationStore
+from gpdmgraph.vision.camera import Camera
 
 FRAMES, FPS, SIZE = 30, 25.0, (64, 48)
 LONG_FRAMES, LONG_SIZE = 3000, (320, 240)
@@ -255,6 +257,48 @@ def test_a_refused_upload_leaves_the_data_folder_as_it_was(limited, dest, name, 
                          files={"file": ("walk.bvh", b"HIERARCHY\n")})
     assert stored.status_code == 201  # the same dest, accepted: its folders are made
     assert _tree(data) == sorted({*before, *(f"{dest}/walk.bvh", dest, dest.split("/")[0])})
+
+
+def _camera_json(**changes) -> bytes:
+    """A bundle's camera.json (as ``gpdmgraph render`` writes it), with ``changes``."""
+    camera = Camera.look_at(np.array([0.0, 1500.0, 4500.0]), np.zeros(3), 800.0, *SIZE, FPS)
+    return json.dumps({**camera.to_dict(), **changes}).encode()
+
+
+@pytest.mark.parametrize("dest", ["new/deeper", "kept"])
+@pytest.mark.parametrize("name, kind, content, says", [
+    ("camera.json", "camera", b"{}", "camera.json: missing key 'width'"),
+    ("camera.json", "camera", b"width: 640", "camera.json:1: not valid JSON (Expecting value)"),
+    ("camera.json", "camera", _camera_json(K=[[800, 0], [0, 800]]),
+     "camera.json: key 'K' must be numbers of shape (3, 3)"),
+    ("camera.json", "camera", _camera_json(fps=0), "camera.json: key 'fps' must be > 0, got 0"),
+    ("clip.mp4", "video", b"not a video at all" * 100,
+     "clip.mp4: OpenCV cannot read it as a video; convert it yourself, e.g. ffmpeg -i clip.mp4 "
+     "-c:v mpeg4 -q:v 2 clip-mpeg4.mp4")])
+def test_an_upload_that_is_not_what_it_says_is_refused_keeping_nothing(
+        limited, tmp_path, dest, name, kind, content, says) -> None:
+    """Its content is checked by the reader that will use it before it is kept. Before, a
+    garbage camera.json or .mp4 was stored (201) and only failed inside a later job."""
+    client, data = limited
+    good = tmp_path / name
+    if kind == "video":
+        _video(good, "mp4v")
+    else:
+        good.write_bytes(_camera_json())
+    before = _tree(data)
+    answer = client.post("/api/uploads", params={"dest": dest, "kind": kind},
+                         files={"file": (name, content)})
+    assert (answer.status_code, answer.json()) == (422, {"detail": says})
+    assert _tree(data) == before
+    stored = client.post("/api/uploads", params={"dest": dest, "kind": kind},
+                         files={"file": (name, good.read_bytes())})
+    assert stored.status_code == 201, stored.text  # the real file is still accepted
+    assert (data / dest / name).read_bytes() == good.read_bytes()
+    kept = _tree(data)
+    again = client.post("/api/uploads", params={"dest": dest, "kind": kind, "overwrite": "true"},
+                        files={"file": (name, content)})
+    assert (again.status_code, again.json()) == (422, {"detail": says})
+    assert _tree(data) == kept and (data / dest / name).read_bytes() == good.read_bytes()
 
 
 def test_a_failed_conversion_leaves_the_data_folder_as_it_was(limited, tmp_path) -> None:

@@ -22,7 +22,9 @@ from app.guard import OutputGuard
 from app.jobs import JobParamError
 from app.routers.deps import State
 from app.runs import inside
+from app.upload_check import check
 from gpdmgraph.atomic import atomic_path
+from gpdmgraph.errors import InputError
 
 router = APIRouter(prefix="/api/uploads", tags=["uploads"])
 
@@ -57,7 +59,9 @@ CONVERTING = {
     409: {"description": "a file of that name exists (and not ``overwrite``), is in use, or "
                          "a queued conversion will write it"},
     413: {"description": "over the upload limit; nothing is kept, not even the folder"},
-    422: {"description": "an .avi or .mov OpenCV cannot read (no frame, no frame rate)"}})
+    422: {"description": "not what it says, ``detail`` naming the file and what is wrong: a "
+                         "video OpenCV cannot read (no frame, no frame rate), a camera file "
+                         "a capture bundle cannot use (not JSON, a key missing or malformed)"}})
 async def upload(state: State, request: Request, file: UploadFile,
                  dest: str = Query(..., description="folder inside the data folder"),
                  kind: Literal["video", "mocap", "camera", "image"] = "video",
@@ -69,10 +73,11 @@ async def upload(state: State, request: Request, file: UploadFile,
     a bundle or model of a run), overwrite or not. A video named
     ``.avi`` or ``.mov`` becomes ``.mp4`` of the same name, frame for frame at its frame rate,
     in a background job: the answer is 202 with the job (follow it at ``/api/jobs/{id}`` or
-    ``/api/events``, cancel it at ``/api/jobs/{id}/cancel``); one whose first frame OpenCV
-    cannot read is refused at once with 422. A refused upload leaves the data folder as it
-    was: no file, and none of the folders it made for ``dest`` (nor does a failed or
-    cancelled conversion)."""
+    ``/api/events``, cancel it at ``/api/jobs/{id}/cancel``). The content is checked before
+    it is kept (:mod:`app.upload_check`): a video whose first frame OpenCV cannot read or a
+    camera file a bundle cannot use is refused with 422. A refused upload leaves the data
+    folder as it was: no file, and none of the folders it made for ``dest`` (nor does a failed
+    or cancelled conversion)."""
     limit = state.upload_limit_bytes
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit + 64 * 1024:
@@ -105,10 +110,14 @@ async def upload(state: State, request: Request, file: UploadFile,
     if convert:
         return await _converted(file, folder, target, original, overwrite, limit, state, exists)
     size = 0
-    try:  # a refusal from here on (too large, cut short) leaves no file and no folder it made
-        with folders.making(folder), atomic_path(target, replace=overwrite) as tmp, \
-                open(tmp, "wb") as handle:
-            size = await _receive(file, handle, limit)
+    try:  # a refusal from here on (too large, cut short, not what it says) leaves no file and
+        # no folder it made
+        with folders.making(folder), atomic_path(target, replace=overwrite) as tmp:
+            with open(tmp, "wb") as handle:
+                size = await _receive(file, handle, limit)
+            await run_in_threadpool(check, kind, tmp, name)
+    except InputError as exc:
+        raise HTTPException(422, str(exc)) from None
     except FileExistsError:  # another upload of that name finished first: it stays
         raise exists from None
     return {"path": target.relative_to(state.data_dir).as_posix(), "bytes": size}
