@@ -130,9 +130,12 @@ class AnnotationStore:
         self.timeout_s = timeout_s
         self._listeners: list[Callable[[str, dict], None]] = []
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with self._connect() as db:
+        db = self._connect()  # closed here: ``with`` only commits, and a connection is in a
+        try:  # reference cycle, so it stayed open (its -wal and -shm files on disk) until a GC
             db.execute("PRAGMA journal_mode=WAL")
             db.executescript(_SCHEMA)
+        finally:
+            db.close()
 
     def subscribe(self, listener: Callable[[str, dict], None]) -> None:
         """Call ``listener(action, annotation)`` after every committed change: action is

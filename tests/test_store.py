@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gc
 import io
 import json
 import multiprocessing
@@ -29,6 +30,18 @@ def test_add_update_delete_roundtrip(tmp_path: Path) -> None:
     assert store.update(99, {"label": "x"}) is None
     assert store.delete(a.id) and not store.delete(a.id)
     assert store.list() == []
+
+
+def test_opening_the_store_leaves_no_connection_open(tmp_path: Path) -> None:
+    """Its files are the database alone once it is made: before, the connection that made the
+    table stayed open until the garbage collector found it, so the -wal and -shm files came and
+    went at random (a test comparing the data folder before and after an upload failed)."""
+    gc.disable()
+    try:
+        AnnotationStore(tmp_path / "a.sqlite")
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["a.sqlite"]
+    finally:
+        gc.enable()
 
 
 @pytest.mark.parametrize("fields", [
