@@ -24,6 +24,17 @@ MODEL = "models/m.gpdmgraph.npz"
 HOST, PORT, SCENE_PORT = "127.0.0.1", 8000, 8001
 
 
+def tiny_bvh(frames: int = 2) -> bytes:
+    """A valid BVH of two joints and ``frames`` frames, 300-odd bytes (uploads under a small
+    limit; the content is checked by the BVH parser before it is kept)."""
+    rows = "".join(f"0 90 {t} 0 0 0 0 0 0\n" for t in range(frames))
+    return ("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition "
+            "Zposition Zrotation Xrotation Yrotation\n  JOINT Chest\n  {\n    OFFSET 0 10 0\n"
+            "    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n      OFFSET 0 "
+            f"10 0\n    }}\n  }}\n}}\nMOTION\nFrames: {frames}\nFrame Time: 0.0333333\n"
+            f"{rows}").encode()
+
+
 def make_data(data: Path) -> Path:
     """Bundle ``bundles/b``, model ``models/m.gpdmgraph.npz``, run ``runs/r`` under ``data``."""
     quiet = io.StringIO()

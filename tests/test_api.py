@@ -18,6 +18,7 @@ import httpx2 as httpx
 import numpy as np
 import pytest
 import uvicorn
+from app_fixtures import tiny_bvh
 from fastapi.testclient import TestClient
 from pydantic import BaseModel, Field
 
@@ -226,12 +227,13 @@ def test_annotation_for_unknown_run(client: TestClient) -> None:
 
 def test_upload_limit_and_kinds(client: TestClient, data_dir: Path) -> None:
     ok = client.post("/api/uploads", params={"dest": "uploads", "kind": "mocap"},
-                     files={"file": ("walk.bvh", b"HIERARCHY\n" * 10)})
-    assert ok.status_code == 201 and ok.json() == {"path": "uploads/walk.bvh", "bytes": 100}
+                     files={"file": ("walk.bvh", tiny_bvh())})
+    assert ok.status_code == 201
+    assert ok.json() == {"path": "uploads/walk.bvh", "bytes": len(tiny_bvh())}
     big = client.post("/api/uploads", params={"dest": "uploads", "kind": "mocap"},
                       files={"file": ("big.bvh", b"x" * 5000)})
     assert big.status_code == 413 and "limit of 1000 bytes" in big.json()["detail"]
-    assert (data_dir / "uploads/walk.bvh").read_bytes() == b"HIERARCHY\n" * 10
+    assert (data_dir / "uploads/walk.bvh").read_bytes() == tiny_bvh()
     assert [p.name for p in (data_dir / "uploads").iterdir()] == ["walk.bvh"]
     wrong = client.post("/api/uploads", params={"dest": "uploads", "kind": "video"},
                         files={"file": ("clip.txt", b"abc")})
@@ -240,19 +242,19 @@ def test_upload_limit_and_kinds(client: TestClient, data_dir: Path) -> None:
 
 def test_an_upload_never_replaces_a_file_unless_asked(client: TestClient, data_dir: Path) -> None:
     params = {"dest": "uploads/again", "kind": "mocap"}
-    first = client.post("/api/uploads", params=params, files={"file": ("a.bvh", b"HIERARCHY 1")})
+    first = client.post("/api/uploads", params=params, files={"file": ("a.bvh", tiny_bvh(1))})
     assert first.status_code == 201
     target = data_dir / "uploads/again/a.bvh"
-    second = client.post("/api/uploads", params=params, files={"file": ("a.bvh", b"HIERARCHY 2")})
+    second = client.post("/api/uploads", params=params, files={"file": ("a.bvh", tiny_bvh(2))})
     assert second.status_code == 409, second.text
     assert "a.bvh exists" in second.json()["detail"] and "overwrite" in second.json()["detail"]
-    assert target.read_bytes() == b"HIERARCHY 1"
+    assert target.read_bytes() == tiny_bvh(1)
     asked = client.post("/api/uploads", params={**params, "overwrite": "true"},
-                        files={"file": ("a.bvh", b"HIERARCHY 3")})
-    assert asked.status_code == 201 and target.read_bytes() == b"HIERARCHY 3"
+                        files={"file": ("a.bvh", tiny_bvh(3))})
+    assert asked.status_code == 201 and target.read_bytes() == tiny_bvh(3)
     (data_dir / "uploads/again/d.bvh").mkdir()
     folder = client.post("/api/uploads", params={**params, "overwrite": "true"},
-                         files={"file": ("d.bvh", b"HIERARCHY")})
+                         files={"file": ("d.bvh", tiny_bvh())})
     assert folder.status_code == 409 and "is a folder" in folder.json()["detail"]
     assert sorted(p.name for p in target.parent.iterdir()) == ["a.bvh", "d.bvh"]  # no temp
 

@@ -22,12 +22,12 @@ import cv2
 import httpx2 as httpx
 import numpy as np
 import pytest
-from app_fixtures import start_server
+from app_fixtures import start_server, tiny_bvh
 from fastapi.testclient import TestClient
 from pydantic import BaseModel
 from vision_fixtures import read_video
 
-from app import folders
+from app import folders, upload_check
 from app.api import AppState, create_app
 from app.convert import ConvertError, convert_to_mp4
 from app.guard import OutputGuard
@@ -35,6 +35,7 @@ from app.job_kinds import CONVERT_SHARE, job_kinds
 from app.jobs import JobKind, JobManager
 from app.runs import Registry
 from app.store import AnnotationStore
+from gpdmgraph import datasets
 from gpdmgraph.vision.camera import Camera
 
 FRAMES, FPS, SIZE = 30, 25.0, (64, 48)
@@ -214,14 +215,15 @@ def _tree(data: Path) -> list[str]:
 
 
 @contextmanager
-def _app(data: Path, extra: dict[str, JobKind] | None = None) -> Iterator[TestClient]:
-    """The app (TestClient) on ``data`` with a 20 kB upload limit, the app's job kinds and
-    ``extra`` ones."""
+def _app(data: Path, extra: dict[str, JobKind] | None = None,
+         limit: int = LIMIT) -> Iterator[TestClient]:
+    """The app (TestClient) on ``data`` with an upload limit of ``limit`` bytes (20 kB), the
+    app's job kinds and ``extra`` ones."""
     registry = Registry(data)
     store = AnnotationStore(data / "annotations.sqlite")
     jobs = JobManager({**job_kinds(data, registry), **(extra or {})},
                       guard=OutputGuard(data, registry, store.path).check)
-    state = AppState(data, registry, store, jobs, upload_limit_bytes=LIMIT)
+    state = AppState(data, registry, store, jobs, upload_limit_bytes=limit)
     try:
         with TestClient(create_app(state), base_url="http://127.0.0.1") as client:
             yield client
@@ -254,7 +256,7 @@ def test_a_refused_upload_leaves_the_data_folder_as_it_was(limited, dest, name, 
     assert answer.status_code == status and says in answer.json()["detail"], answer.text
     assert _tree(data) == before  # before, the folders made for dest stayed, empty
     stored = client.post("/api/uploads", params={"dest": dest, "kind": "mocap"},
-                         files={"file": ("walk.bvh", b"HIERARCHY\n")})
+                         files={"file": ("walk.bvh", tiny_bvh())})
     assert stored.status_code == 201  # the same dest, accepted: its folders are made
     assert _tree(data) == sorted({*before, *(f"{dest}/walk.bvh", dest, dest.split("/")[0])})
 
@@ -299,6 +301,67 @@ def test_an_upload_that_is_not_what_it_says_is_refused_keeping_nothing(
                         files={"file": (name, content)})
     assert (again.status_code, again.json()) == (422, {"detail": says})
     assert _tree(data) == kept and (data / dest / name).read_bytes() == good.read_bytes()
+
+
+CMU_FILES = datasets.DATA_DIR / "cmu"
+NO_SKELETON = ("07_01.amc: an AMC is read with its skeleton, and there is no 07.asf or 07_01.asf "
+               "beside it; upload the skeleton to that folder first")
+
+
+@pytest.mark.parametrize("name, content, says", [
+    ("walk.bvh", b"HIERARCHY\n", "walk.bvh:1: the file ends at line 1 after HIERARCHY, before "
+                                  "its ROOT (truncated?)"),
+    ("walk.bvh", tiny_bvh().replace(b"Frames: 2", b"Frames: 3"),
+     "walk.bvh:20: MOTION says 3 frames, the file has 2: it ends at line 20 (truncated?)"),
+    ("walk.BVH", b"\x89PNG\r\n\x1a\n\x00\x00", "walk.BVH:3: binary data (a NUL byte): not a "
+                                                "text mocap file"),
+    ("07.asf", b"hello\n", "07.asf:1: no :bonedata section with bones: not an ASF file"),
+    ("07_01.amc", b"1\nroot 1 2\n", "07_01.amc:2: bone 'root' has 2 values, the skeleton gives "
+                                     "it 6 (the file ends there: cut short?)"),
+    ("07_01.amc", b"1\ntail 1 2 3\n", "07_01.amc:2: bone 'tail' is not a bone with DOFs of "
+                                       "skeleton mine/07.asf"),
+    ("07_01.amc", (CMU_FILES / "07_01.amc").read_bytes(), NO_SKELETON)])
+def test_a_mocap_upload_is_parsed_before_it_is_kept(tmp_path, name, content, says) -> None:
+    """By the parser a training or render job reads it with; an AMC against the ASF beside it,
+    uploaded first. Before, any bytes named .bvh, .asf or .amc were stored (201)."""
+    data = tmp_path / "data"
+    with _app(data, limit=8 << 20) as client:
+        if name.endswith(".amc") and says != NO_SKELETON:
+            skeleton = client.post("/api/uploads", params={"dest": "mine", "kind": "mocap"},
+                                   files={"file": ("07.asf", (CMU_FILES / "07.asf").read_bytes())})
+            assert skeleton.status_code == 201, skeleton.text
+        before = _tree(data)
+        answer = client.post("/api/uploads", params={"dest": "mine", "kind": "mocap"},
+                             files={"file": (name, content)})
+        assert (answer.status_code, answer.json()) == (422, {"detail": says})
+        assert _tree(data) == before
+
+
+def test_real_mocap_files_are_accepted_and_a_long_one_is_checked_in_its_start(tmp_path) -> None:
+    data = tmp_path / "data"
+    long = (CMU_FILES / "131_01.bvh").read_bytes()
+    head, frames = long.split(b"Frame Time:")
+    rows = frames.split(b"\n", 1)[1]
+    copies = 2 * upload_check.HEAD_BYTES // len(rows) + 1  # its frames, again and again
+    declared = long.count(b"\n", long.index(b"Frame Time:")) - 1
+    longer = head.replace(f"Frames: {declared}".encode(), f"Frames: {declared * copies}".encode())
+    assert longer != head
+    longer += b"Frame Time:" + frames.split(b"\n", 1)[0] + b"\n" + rows * copies
+    with _app(data, limit=16 << 20) as client:
+        for name in ("07.asf", "07_01.amc", "131_01.bvh"):
+            sent = (CMU_FILES / name).read_bytes()
+            answer = client.post("/api/uploads", params={"dest": "cmu", "kind": "mocap"},
+                                 files={"file": (name, sent)})
+            assert (answer.status_code, answer.json()) == (201, {"path": f"cmu/{name}",
+                                                                 "bytes": len(sent)})
+            assert (data / "cmu" / name).read_bytes() == sent
+        started = time.monotonic()
+        answer = client.post("/api/uploads", params={"dest": "cmu", "kind": "mocap"},
+                             files={"file": ("longer.bvh", longer)})
+        took_s = time.monotonic() - started
+        assert answer.status_code == 201, answer.text
+        assert (data / "cmu/longer.bvh").stat().st_size == len(longer) > 2 * upload_check.HEAD_BYTES
+    assert took_s < 30, took_s
 
 
 def test_a_failed_conversion_leaves_the_data_folder_as_it_was(limited, tmp_path) -> None:

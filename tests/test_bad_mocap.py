@@ -11,6 +11,8 @@ from gpdmgraph import datasets
 from gpdmgraph.cli import main
 from gpdmgraph.errors import MocapFormatError
 from gpdmgraph.motion import load_motion
+from gpdmgraph.motion.asf_amc import parse_amc, parse_asf
+from gpdmgraph.motion.bvh import parse_bvh
 
 CMU = datasets.DATA_DIR / "cmu"
 
@@ -121,3 +123,28 @@ def test_cli_info_json(capsys):
     assert result["duration_s"] == pytest.approx(316 / 120, abs=1e-3)
     assert result["bones"] == 30 and result["channels"] > 50
     assert 1.2 < result["mean_speed_m_s"] < 1.5
+
+
+def test_a_head_is_parsed_alone_and_a_whole_file_as_before(tmp_path):
+    """``head_bytes`` (the app's bounded check of an upload) parses a file's start: the frames
+    whole in it, not whether the rest is there; a file shorter than it is read as a whole."""
+    bvh, amc, asf = CMU / "131_01.bvh", CMU / "07_01.amc", parse_asf(CMU / "07.asf")
+    whole = parse_bvh(bvh)
+    assert parse_bvh(bvh, head_bytes=bvh.stat().st_size).n_frames == whole.n_frames
+    head = 100_000
+    first = bvh.read_bytes()[:head]
+    rows = first[first.index(b"Frame Time:"):].count(b"\n") - 1  # the last one is cut
+    motion = parse_bvh(bvh, head_bytes=head)
+    assert 0 < motion.n_frames == rows < whole.n_frames
+    assert (motion.rotations == whole.rotations[:rows]).all()
+    begun = [line for line in amc.read_bytes()[:head].split(b"\n")[:-1] if line.isdigit()]
+    motion = parse_amc(amc, asf, head_bytes=head)
+    assert motion.n_frames == len(begun) - 1 > 0  # the last one begun may go on past the head
+    assert (motion.root_positions == parse_amc(amc, asf).root_positions[:motion.n_frames]).all()
+    for path, parse, says in [
+            (CMU / "07.asf", parse_asf, "it goes on past 300 bytes: too long for an ASF skeleton"),
+            (bvh, parse_bvh, "no MOTION in its first 300 bytes: not a BVH file"),
+            (amc, lambda p, head_bytes: parse_amc(p, asf, head_bytes=head_bytes),
+             "no whole frame in its first 300 bytes")]:
+        with pytest.raises(MocapFormatError, match=says):
+            parse(path, head_bytes=300)

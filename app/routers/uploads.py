@@ -61,7 +61,9 @@ CONVERTING = {
     413: {"description": "over the upload limit; nothing is kept, not even the folder"},
     422: {"description": "not what it says, ``detail`` naming the file and what is wrong: a "
                          "video OpenCV cannot read (no frame, no frame rate), a camera file "
-                         "a capture bundle cannot use (not JSON, a key missing or malformed)"}})
+                         "a capture bundle cannot use (not JSON, a key missing or malformed), "
+                         "a mocap file its parser refuses (file and line), an .amc whose "
+                         "skeleton (.asf) is not in its folder"}})
 async def upload(state: State, request: Request, file: UploadFile,
                  dest: str = Query(..., description="folder inside the data folder"),
                  kind: Literal["video", "mocap", "camera", "image"] = "video",
@@ -74,8 +76,9 @@ async def upload(state: State, request: Request, file: UploadFile,
     ``.avi`` or ``.mov`` becomes ``.mp4`` of the same name, frame for frame at its frame rate,
     in a background job: the answer is 202 with the job (follow it at ``/api/jobs/{id}`` or
     ``/api/events``, cancel it at ``/api/jobs/{id}/cancel``). The content is checked before
-    it is kept (:mod:`app.upload_check`): a video whose first frame OpenCV cannot read or a
-    camera file a bundle cannot use is refused with 422. A refused upload leaves the data
+    it is kept (:mod:`app.upload_check`): a video whose first frame OpenCV cannot read, a
+    camera file a bundle cannot use, a mocap file its parser refuses or an .amc uploaded before
+    its .asf is refused with 422. A refused upload leaves the data
     folder as it was: no file, and none of the folders it made for ``dest`` (nor does a failed
     or cancelled conversion)."""
     limit = state.upload_limit_bytes
@@ -115,7 +118,7 @@ async def upload(state: State, request: Request, file: UploadFile,
         with folders.making(folder), atomic_path(target, replace=overwrite) as tmp:
             with open(tmp, "wb") as handle:
                 size = await _receive(file, handle, limit)
-            await run_in_threadpool(check, kind, tmp, name)
+            await run_in_threadpool(check, kind, tmp, target, state.data_dir)
     except InputError as exc:
         raise HTTPException(422, str(exc)) from None
     except FileExistsError:  # another upload of that name finished first: it stays

@@ -17,7 +17,7 @@ from gpdmgraph.errors import MocapFormatError
 from gpdmgraph.motion.motion import Motion, checked_motion
 from gpdmgraph.motion.rotations import continuous_quats, euler_to_matrix, matrix_to_quat
 from gpdmgraph.motion.skeleton import Skeleton
-from gpdmgraph.motion.text import exact_floats, name_token, parse_floats, read_lines
+from gpdmgraph.motion.text import exact_floats, name_token, parse_floats, read_head
 
 DEFAULT_FPS = 120.0
 _ROT = {"rx": "x", "ry": "y", "rz": "z"}
@@ -63,10 +63,14 @@ def _axis_matrix(tokens: list[str], path: Path, line: int) -> np.ndarray:
     return euler_to_matrix(np.array([by_axis[a] for a in reversed_order]), reversed_order)
 
 
-def parse_asf(path: str | Path) -> AsfSkeleton:
-    """Read an ASF file into a :class:`Skeleton` (joints at bone starts, end sites at leaf tips)."""
+def parse_asf(path: str | Path, head_bytes: int | None = None) -> AsfSkeleton:
+    """Read an ASF file into a :class:`Skeleton` (joints at bone starts, end sites at leaf tips);
+    with ``head_bytes``, one longer than that is refused unread (a skeleton is a few kB)."""
     path = Path(path)
-    lines = read_lines(path)
+    lines, cut = read_head(path, head_bytes)
+    if cut:
+        raise MocapFormatError(f"it goes on past {head_bytes} bytes: too long for an ASF "
+                               "skeleton", path)
     length_unit = 1.0
     root_order: tuple[str, ...] = ()
     root_axis = np.eye(3)
@@ -235,10 +239,13 @@ def _rotation_matrices(angles_deg: np.ndarray, dofs: tuple[str, ...]) -> np.ndar
     return euler_to_matrix(np.deg2rad(angles_deg[:, ::-1]), order)
 
 
-def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> Motion:
-    """Read an AMC file against its ASF skeleton into a :class:`Motion` (mm, quaternions)."""
+def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS,
+              head_bytes: int | None = None) -> Motion:
+    """Read an AMC file against its ASF skeleton into a :class:`Motion` (mm, quaternions); with
+    ``head_bytes``, only the file's first ``head_bytes`` bytes and the frames whole in them (a
+    bounded check of a long file's start)."""
     path = Path(path)
-    lines = read_lines(path)
+    lines, cut = read_head(path, head_bytes)
     skeleton = asf.skeleton
     expected = {"root": len(asf.root_order)}
     expected.update({b: len(d) for b, d in asf.bone_dofs.items() if d})
@@ -274,12 +281,17 @@ def parse_amc(path: str | Path, asf: AsfSkeleton, fps: float = DEFAULT_FPS) -> M
         if name in current:
             raise MocapFormatError(f"bone {name!r} is given twice in one frame", path, number)
         if len(values) != expected[name]:
-            cut = " (the file ends there: cut short?)" if len(values) < expected[name] and \
-                not any(rest.strip() for rest in lines[number:]) else ""
+            short = " (the file ends there: cut short?)" if len(values) < expected[name] and \
+                not cut and not any(rest.strip() for rest in lines[number:]) else ""
             raise MocapFormatError(
                 f"bone {name!r} has {len(values)} values, the skeleton gives it {expected[name]}"
-                f"{cut}", path, number)
+                f"{short}", path, number)
         current[name] = values
+    if cut:  # the file goes on: its last frame read may go on too
+        del frames[-1:], frame_numbers[-1:], frame_lines[-1:]
+        if not frames:
+            raise MocapFormatError(f"no whole frame in its first {head_bytes} bytes", path,
+                                   last or 1)
     if not frames:
         if header:
             raise MocapFormatError(f"the file ends at line {last} after its header, before "
@@ -323,18 +335,20 @@ def load_asf_amc(amc_path: str | Path, asf_path: str | Path | None = None,
     return parse_amc(amc_path, parse_asf(asf_path), fps=fps)
 
 
+def skeleton_names(amc_path: Path) -> list[str]:
+    """The names the ASF of an AMC may have beside it, by subject prefix: ``16_24.amc`` ->
+    ``16.asf``, ``HDM_tr_x.amc`` -> ``HDM_tr.asf`` (and each in capitals, ``16.ASF``)."""
+    parts = amc_path.stem.split("_")
+    stems = [parts[0], "_".join(parts[:2])] if len(parts) >= 2 else [parts[0]]
+    return [stem + suffix for stem in stems for suffix in (".asf", ".ASF")]
+
+
 def find_skeleton(amc_path: Path) -> Path:
-    """The ASF beside an AMC: ``16_24.amc`` -> ``16.asf``, ``HDM_tr_x.amc`` -> ``HDM_tr.asf``."""
-    stem = amc_path.stem
-    candidates = [stem.split("_")[0]]
-    parts = stem.split("_")
-    if len(parts) >= 2:
-        candidates.append("_".join(parts[:2]))
-    for name in candidates:
-        for suffix in (".asf", ".ASF"):
-            path = amc_path.with_name(name + suffix)
-            if path.exists():
-                return path
-    raise MocapFormatError(
-        f"no skeleton found beside it (looked for {', '.join(c + '.asf' for c in candidates)}); "
-        "pass --skeleton ASF", path=amc_path)
+    """The ASF beside an AMC (the first of :func:`skeleton_names` that exists)."""
+    for name in skeleton_names(amc_path):
+        path = amc_path.with_name(name)
+        if path.exists():
+            return path
+    looked = ", ".join(n for n in skeleton_names(amc_path) if n.endswith(".asf"))
+    raise MocapFormatError(f"no skeleton found beside it (looked for {looked}); pass --skeleton "
+                           "ASF", path=amc_path)

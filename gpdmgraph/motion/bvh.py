@@ -16,7 +16,7 @@ from gpdmgraph.errors import MocapFormatError
 from gpdmgraph.motion.motion import Motion, checked_motion
 from gpdmgraph.motion.rotations import continuous_quats, euler_to_matrix, matrix_to_quat
 from gpdmgraph.motion.skeleton import Skeleton
-from gpdmgraph.motion.text import exact_floats, exact_int, name_token, parse_floats, read_lines
+from gpdmgraph.motion.text import exact_floats, exact_int, name_token, parse_floats, read_head
 
 _ROT = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
 _POS = ("xposition", "yposition", "zposition")
@@ -70,10 +70,13 @@ def _ends_early(names: list[str], stack: list[int], pending: str | None, pending
     return f"the file ends at line {last} after the hierarchy: no MOTION section (truncated?)"
 
 
-def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
-    """Read a BVH file (HIERARCHY + MOTION) into a :class:`Motion`."""
+def parse_bvh(path: str | Path, mm_per_unit: float | None = None,
+              head_bytes: int | None = None) -> Motion:
+    """Read a BVH file (HIERARCHY + MOTION) into a :class:`Motion`; with ``head_bytes``, only
+    the file's first ``head_bytes`` bytes and the frames whole in them (a bounded check of a
+    long file: its hierarchy and first frames, not whether it has all the frames it says)."""
     path = Path(path)
-    lines = read_lines(path)
+    lines, cut = read_head(path, head_bytes)
     names: list[str] = []
     parents: list[int] = []
     offsets: list[list[float]] = []
@@ -148,6 +151,9 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
             break
         else:
             raise MocapFormatError(f"unexpected {tokens[0]!r} in HIERARCHY", path, number)
+    if motion_line is None and cut:
+        raise MocapFormatError(f"no MOTION in its first {head_bytes} bytes: not a BVH file",
+                               path, last or number)
     if motion_line is None:
         raise MocapFormatError(_ends_early(names, stack, pending_name, pending_key,
                                            seen_hierarchy, last), path, last or number)
@@ -175,6 +181,11 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
                                path, header[1][0])
     n_channels = sum(len(c) for c in channels)
     rows = header[2:]
+    if cut:  # the file goes on: the frames read are all there is to check
+        if not rows:
+            raise MocapFormatError(f"no frame in its first {head_bytes} bytes", path,
+                                   header[1][0])
+        n_frames = min(n_frames, len(rows))
     if len(rows) < n_frames:
         end = rows[-1][0] if rows else header[1][0]
         raise MocapFormatError(
@@ -183,11 +194,11 @@ def parse_bvh(path: str | Path, mm_per_unit: float | None = None) -> Motion:
     data = np.empty((n_frames, n_channels))
     for t, (line, tokens) in enumerate(rows[:n_frames]):
         if len(tokens) != n_channels:
-            cut = " (the file ends there: cut short?)" if line == rows[-1][0] and \
-                len(tokens) < n_channels else ""
+            short = " (the file ends there: cut short?)" if line == rows[-1][0] and \
+                len(tokens) < n_channels and not cut else ""
             raise MocapFormatError(
                 f"frame {t + 1} has {len(tokens)} values, the hierarchy has {n_channels} "
-                f"channels{cut}", path, line)
+                f"channels{short}", path, line)
         data[t] = parse_floats(tokens, path, line)
     offsets_arr = np.array(offsets)
     scale = (mm_per_unit if mm_per_unit is not None

@@ -17,23 +17,38 @@ MAX_FILE_BYTES = 512 * 1024 * 1024
 
 def read_lines(path: str | Path) -> list[str]:
     """Lines of a text file with ``\\r`` stripped; Latin-1 so stray bytes in comments never fail."""
+    return read_head(path, None)[0]
+
+
+def read_head(path: str | Path, head_bytes: int | None) -> tuple[list[str], bool]:
+    """The lines of :func:`read_lines` in the file's first ``head_bytes`` bytes (all of it when
+    None; the line cut there is dropped), and whether the file goes on past them: a bounded
+    look at a long file's start, whatever its size."""
     path = Path(path)
     try:
-        if path.stat().st_size > MAX_FILE_BYTES:
+        if head_bytes is None and path.stat().st_size > MAX_FILE_BYTES:
             raise MocapFormatError(f"file is larger than {MAX_FILE_BYTES} bytes", path=path)
-        data = path.read_bytes()
+        with open(path, "rb") as handle:
+            data = handle.read() if head_bytes is None else handle.read(head_bytes + 1)
     except FileNotFoundError:
         raise MocapFormatError("file not found", path=path) from None
     except IsADirectoryError:
         raise MocapFormatError("is a folder, not a mocap file", path=path) from None
     except OSError as exc:
         raise MocapFormatError(f"cannot read: {exc.strerror}", path=path) from None
+    cut = head_bytes is not None and len(data) > head_bytes
+    if cut:
+        end = max(data.rfind(b"\n", 0, head_bytes), data.rfind(b"\r", 0, head_bytes))
+        data = data[: end + 1]
+        if not data:
+            raise MocapFormatError(f"no line ends in its first {head_bytes} bytes: not a text "
+                                   "mocap file", path=path, line=1)
     if not data.strip():
         raise MocapFormatError("file is empty", path=path, line=1)
     if b"\x00" in data:
         line = data[: data.index(b"\x00")].count(b"\n") + 1
         raise MocapFormatError("binary data (a NUL byte): not a text mocap file", path, line)
-    return data.decode("latin-1").replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    return data.decode("latin-1").replace("\r\n", "\n").replace("\r", "\n").split("\n"), cut
 
 
 def parse_floats(tokens: list[str], path: str | Path, line: int) -> list[float]:
