@@ -267,6 +267,21 @@ def _camera_json(**changes) -> bytes:
     return json.dumps({**camera.to_dict(), **changes}).encode()
 
 
+def _image(suffix: str) -> bytes:
+    """An image as OpenCV writes it: a 64 x 48 frame of :func:`_video`, noise in its corner."""
+    image = np.zeros((SIZE[1], SIZE[0], 3), np.uint8)
+    image[:16, :16] = np.random.default_rng(0).integers(0, 256, (16, 16, 3), dtype=np.uint8)
+    return cv2.imencode(suffix, image)[1].tobytes()
+
+
+def _sized(data: bytes, width: int, height: int) -> bytes:
+    """A PNG or JPEG whose header says ``width`` x ``height`` pixels."""
+    if data.startswith(b"\x89PNG"):
+        return data[:16] + width.to_bytes(4, "big") + height.to_bytes(4, "big") + data[24:]
+    sof = data.index(b"\xff\xc0")
+    return data[:sof + 5] + height.to_bytes(2, "big") + width.to_bytes(2, "big") + data[sof + 9:]
+
+
 @pytest.mark.parametrize("dest", ["new/deeper", "kept"])
 @pytest.mark.parametrize("name, kind, content, says", [
     ("camera.json", "camera", b"{}", "camera.json: missing key 'width'"),
@@ -276,15 +291,25 @@ def _camera_json(**changes) -> bytes:
     ("camera.json", "camera", _camera_json(fps=0), "camera.json: key 'fps' must be > 0, got 0"),
     ("clip.mp4", "video", b"not a video at all" * 100,
      "clip.mp4: OpenCV cannot read it as a video; convert it yourself, e.g. ffmpeg -i clip.mp4 "
-     "-c:v mpeg4 -q:v 2 clip-mpeg4.mp4")])
+     "-c:v mpeg4 -q:v 2 clip-mpeg4.mp4"),
+    ("background.png", "image", b"GIF89a" + b"\x00" * 100,
+     "background.png: not a PNG or JPEG image (no image header)"),
+    ("background.png", "image", _sized(_image(".png"), 100_000, 10),
+     "background.png: its header says 100000 x 10 pixels; an image is 1 to 16384 on a side"),
+    ("photo.jpg", "image", _sized(_image(".jpg"), 64, 0),
+     "photo.jpg: its header says 64 x 0 pixels; an image is 1 to 16384 on a side"),
+    ("background.png", "image", _image(".png")[:-200],
+     "background.png: OpenCV cannot decode the image (cut short or damaged?)")])
 def test_an_upload_that_is_not_what_it_says_is_refused_keeping_nothing(
         limited, tmp_path, dest, name, kind, content, says) -> None:
     """Its content is checked by the reader that will use it before it is kept. Before, a
-    garbage camera.json or .mp4 was stored (201) and only failed inside a later job."""
+    garbage camera.json, .mp4 or image was stored (201) and only failed inside a later job."""
     client, data = limited
     good = tmp_path / name
     if kind == "video":
         _video(good, "mp4v")
+    elif kind == "image":
+        good.write_bytes(_image(good.suffix))
     else:
         good.write_bytes(_camera_json())
     before = _tree(data)

@@ -63,7 +63,8 @@ CONVERTING = {
                          "video OpenCV cannot read (no frame, no frame rate), a camera file "
                          "a capture bundle cannot use (not JSON, a key missing or malformed), "
                          "a mocap file its parser refuses (file and line), an .amc whose "
-                         "skeleton (.asf) is not in its folder"}})
+                         "skeleton (.asf) is not in its folder, an image that is no PNG or "
+                         "JPEG OpenCV decodes, or larger than a camera's"}})
 async def upload(state: State, request: Request, file: UploadFile,
                  dest: str = Query(..., description="folder inside the data folder"),
                  kind: Literal["video", "mocap", "camera", "image"] = "video",
@@ -77,8 +78,8 @@ async def upload(state: State, request: Request, file: UploadFile,
     in a background job: the answer is 202 with the job (follow it at ``/api/jobs/{id}`` or
     ``/api/events``, cancel it at ``/api/jobs/{id}/cancel``). The content is checked before
     it is kept (:mod:`app.upload_check`): a video whose first frame OpenCV cannot read, a
-    camera file a bundle cannot use, a mocap file its parser refuses or an .amc uploaded before
-    its .asf is refused with 422. A refused upload leaves the data
+    camera file a bundle cannot use, a mocap file its parser refuses, an .amc uploaded before
+    its .asf or an image OpenCV cannot decode is refused with 422. A refused upload leaves the data
     folder as it was: no file, and none of the folders it made for ``dest`` (nor does a failed
     or cancelled conversion)."""
     limit = state.upload_limit_bytes
