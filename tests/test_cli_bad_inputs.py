@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import json
-import pickle
 import shutil
 import socket
 import subprocess
@@ -211,12 +210,16 @@ def test_bad_model_file(case, command, good, tmp_path):
     _assert_refused(argv, "bad.gpdmgraph.npz")
 
 
+PICKLED = b"\x80\x04\x95\x0a\x00\x00\x00\x00\x00\x00\x00}\x94\x8c\x01Z\x94K\x01s."
+"""The bytes of a pickled dict {"Z": 1} (protocol 4), written out so that the tests, too,
+never need the pickle module: a file a user might give where an npz belongs."""
+
 NOT_MODELS = {  # what a user may give as --model or to inspect, and what they are told
     "a folder": (None, "is a folder, not a model file (a model is NAME.gpdmgraph.npz"),
     "no such file": (b"", "model file does not exist"),
     "an empty file": (b"", "model file is empty"),
     "a BVH file": (b"HIERARCHY\nROOT Hips\n", "not a model file: not an npz archive"),
-    "a pickle": (pickle.dumps({"Z": [1.0]}), "not a model file: it holds pickled objects"),
+    "a pickle": (PICKLED, "not a model file: it holds pickled objects"),
 }
 
 
@@ -278,7 +281,7 @@ def test_bad_bundle(case, good, tmp_path):
 
 NOT_TRUTH = {  # a truth.npz that is no npz archive, and what the user is told
     "a text file": (b"hello\n", "truth.npz: truth is not an npz archive"),
-    "a pickle": (pickle.dumps({"markers": [0.0]}), "truth.npz: truth holds pickled objects"),
+    "a pickle": (PICKLED, "truth.npz: truth holds pickled objects"),
     "an empty file": (b"", "truth.npz: truth is empty, not an npz archive"),
 }
 
@@ -287,7 +290,7 @@ NOT_TRUTH = {  # a truth.npz that is no npz archive, and what the user is told
 def test_a_truth_that_is_no_npz_archive_is_named_as_such(case, good, tmp_path):
     """Before, a text or pickled truth.npz got numpy's words: "cannot read truth: truncated or
     corrupt (This file contains pickled (object) data. If you trust the file you can load it
-    unsafely using the `allow_pickle=` keyword argument or `pickle.load()`.)"."""
+    unsafely ...)", advice to load it unsafely."""
     content, says = NOT_TRUTH[case]
     folder = _bundle_with(good, tmp_path, "truth.npz", content)
     line = _assert_refused(["track", str(folder), "--method", "truth", "--particles", "10",
