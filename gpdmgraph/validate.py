@@ -56,6 +56,21 @@ def npz_kind(path: str | Path) -> str:
     return "pickle" if head[:1] == b"\x80" else "other"
 
 
+def not_an_npz(path: str | Path, noun: str, what_it_is: str) -> str | None:
+    """Why ``path``, given as a ``noun`` file (model, run) that should be an npz archive, is
+    none, in a user's words (``what_it_is`` says what such a file is and what writes it); None
+    when it begins as an npz. See :func:`npz_kind`."""
+    try:
+        kind = npz_kind(path)
+    except OSError as exc:
+        return f"cannot read {noun} file ({exc.strerror})"
+    return {"folder": f"is a folder, not a {noun} file ({what_it_is})",
+            "missing": f"{noun} file does not exist",
+            "empty": f"{noun} file is empty ({what_it_is})",
+            "pickle": f"not a {noun} file: it holds pickled objects, which are never loaded",
+            "other": f"not a {noun} file: not an npz archive ({what_it_is})"}.get(kind)
+
+
 def _fail(error: type[InputError], message: str, path: str | Path | None,
           line: int | None) -> InputError:
     return error(message, path=path, line=line)

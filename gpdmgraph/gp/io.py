@@ -10,27 +10,16 @@ from pathlib import Path
 import numpy as np
 
 from gpdmgraph.errors import InputError
-from gpdmgraph.validate import npz_kind
+from gpdmgraph.validate import not_an_npz
 
 MODEL_FILE = "a model is NAME.gpdmgraph.npz, written by 'gpdmgraph train'"
-NOT_A_MODEL = {
-    "folder": f"is a folder, not a model file ({MODEL_FILE})",
-    "missing": "model file does not exist",
-    "empty": f"model file is empty ({MODEL_FILE})",
-    "pickle": "not a model file: it holds pickled objects, which are never loaded",
-    "other": f"not a model file: not an npz archive ({MODEL_FILE})",
-}
-"""What a user is told of a path given as a model file, by :func:`npz_kind`."""
 
 
 def not_a_model_file(path: str | Path) -> str | None:
     """Why ``path`` is no model file before numpy reads it (a folder, no such file, an empty
     file, a file that is not an npz archive), or None when it begins as one (a .bvh given as a
     model was said to hold "pickled objects")."""
-    try:
-        return NOT_A_MODEL.get(npz_kind(path))
-    except OSError as exc:
-        return f"cannot read model file ({exc.strerror})"
+    return not_an_npz(path, "model", MODEL_FILE)
 
 
 def read_npz(path: str | Path, error: type[InputError]) -> dict[str, np.ndarray]:

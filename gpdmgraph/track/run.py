@@ -38,7 +38,7 @@ from gpdmgraph.validate import (
     check_text,
     dumps_strict,
     loads_strict,
-    npz_kind,
+    not_an_npz,
 )
 
 FORMAT = "gpdmgraph-run"
@@ -56,15 +56,7 @@ RELATIVE_TO_RUN = "run-file"
 
 RUN_FILE = ("a run is NAME.run.npz, written by 'gpdmgraph track', with NAME.run.json beside "
             "it")
-NOT_A_RUN = {
-    "folder": f"is a folder, not a run file ({RUN_FILE})",
-    "missing": "run file does not exist",
-    "empty": f"run file is empty ({RUN_FILE})",
-    "pickle": "not a run file: it holds pickled objects, which are never loaded",
-    "other": f"not a run file: not an npz archive ({RUN_FILE})",
-}
-"""What a user is told of a path read as a run file, by :func:`~gpdmgraph.validate.npz_kind`
-(numpy reads a file that is no npz archive as a pickle and would speak of pickled data)."""
+"""What a run file is, for the messages that refuse a file that is none."""
 
 
 def run_paths(path: str | Path) -> tuple[Path, Path]:
@@ -174,9 +166,8 @@ class TrackingRun:
     def load(cls, path: str | Path) -> TrackingRun:
         """Read a run by either of its file names; a bad file raises :class:`RunFileError`."""
         npz, _ = run_paths(path)
-        kind = npz_kind(npz)
-        if kind != "npz":
-            raise RunFileError(NOT_A_RUN[kind], npz)
+        if (why := not_an_npz(npz, "run", RUN_FILE)) is not None:
+            raise RunFileError(why, npz)
         try:
             with np.load(npz, allow_pickle=False) as data:
                 if "header" not in data.files:
